@@ -45,7 +45,8 @@ def ecef_to_llh(p_ecef_m: npt.ArrayLike) -> FloatArray:
     zk = z.copy() if isinstance(z, np.ndarray) else np.float64(z)
     v = np.full_like(np.asarray(r2), WGS84_A_M)
     for _ in range(12):
-        sinp = zk / np.sqrt(r2 + zk * zk)
+        rr = np.sqrt(r2 + zk * zk)
+        sinp = np.divide(zk, rr, out=np.zeros_like(rr), where=rr > 0.0)
         v = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * sinp * sinp)
         zk = z + v * WGS84_E2 * sinp
     lat = np.where(r2 > 1e-12, np.arctan(zk / np.sqrt(np.maximum(r2, 1e-300))), np.sign(z) * np.pi / 2.0)

@@ -1,0 +1,126 @@
+"""Per-record evaluation shared by every estimator: elevation/azimuth, atmosphere and weights at a position.
+
+WLS, the per-epoch graph and the sliding window all call :func:`evaluate_records`, so the corrections and
+variances a measurement gets depend only on the position it is evaluated at, never on the estimator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import ConfigError
+from ..gnss.atmosphere import iono_scale_to, klobuchar_l1_delay_m, saastamoinen_delay_m
+from ..gnss.constants import FREQ_B1I_HZ
+from ..gnss.frames import ecef_to_llh
+from ..gnss.weighting import RtklibWeighting, WeightingContext, WeightingModel
+
+__all__ = ["AtmosphereSettings", "RecordEval", "evaluate_records"]
+
+FloatArray = npt.NDArray[np.float64]
+
+IONO_MODELS = ("klobuchar-gps", "klobuchar-own", "off")
+TROPO_MODELS = ("saastamoinen", "off")
+
+
+@dataclass(frozen=True)
+class AtmosphereSettings:
+    """Which ionosphere and troposphere models correct the pseudoranges."""
+
+    iono: str = "klobuchar-gps"
+    """``klobuchar-gps``: GPS Klobuchar for every signal, scaled by (f_L1/f)^2 (RTKLIB); ``klobuchar-own``:
+    BeiDou signals use the BeiDou coefficients of the nav header (in BDT, on B1I) when present; ``off``."""
+    tropo: str = "saastamoinen"
+    """``saastamoinen`` (standard atmosphere, humidity ``humidity``) or ``off``."""
+    humidity: float = 0.7
+    """Relative humidity of the Saastamoinen model."""
+
+    def __post_init__(self) -> None:
+        if self.iono not in IONO_MODELS:
+            raise ConfigError(f"unknown ionosphere model {self.iono!r}; choose one of {', '.join(IONO_MODELS)}")
+        if self.tropo not in TROPO_MODELS:
+            raise ConfigError(
+                f"unknown troposphere model {self.tropo!r}; choose one of {', '.join(TROPO_MODELS)}"
+            )
+
+
+@dataclass(frozen=True)
+class RecordEval:
+    """Geometry, corrections and variances of M records at given receiver positions."""
+
+    el_rad: FloatArray
+    az_rad: FloatArray
+    iono_m: FloatArray
+    tropo_m: FloatArray
+    var_m2: FloatArray
+    iono_var_included: bool = field(default=True)
+
+    @property
+    def delay_m(self) -> FloatArray:
+        """Ionosphere + troposphere [m]."""
+        return np.asarray(self.iono_m + self.tropo_m)
+
+
+def _enu_of_unit(u: FloatArray, lat: FloatArray, lon: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
+    e = -so * u[:, 0] + co * u[:, 1]
+    n = -sl * co * u[:, 0] - sl * so * u[:, 1] + cl * u[:, 2]
+    up = cl * co * u[:, 0] + cl * so * u[:, 1] + sl * u[:, 2]
+    return e, n, up
+
+
+def evaluate_records(
+    p_rx_ecef_m: FloatArray,
+    p_sv_ecef_m: FloatArray,
+    tow_s: FloatArray,
+    system: npt.NDArray[np.str_],
+    freq_hz: FloatArray,
+    cn0_dbhz: FloatArray,
+    var_eph_m2: FloatArray,
+    *,
+    iono_gps: FloatArray | None,
+    iono_bds: FloatArray | None = None,
+    atmosphere: AtmosphereSettings = AtmosphereSettings(),
+    weighting: WeightingModel = RtklibWeighting(),
+    with_atmosphere: bool = True,
+) -> RecordEval:
+    """Elevation, azimuth, iono/tropo delays and variances of M records, each at its receiver position.
+
+    ``p_rx_ecef_m`` is (M, 3) (the epoch's current estimate repeated per record). A receiver at the Earth's
+    centre (not yet initialised) sees every satellite at the zenith and gets no atmospheric correction, as in
+    RTKLIB. ``with_atmosphere=False`` skips the corrections (RTKLIB's first iteration).
+    """
+    m = p_sv_ecef_m.shape[0]
+    llh = ecef_to_llh(p_rx_ecef_m) if m else np.zeros((0, 3))
+    lat, lon, h = llh[:, 0], llh[:, 1], llh[:, 2]
+    d = p_sv_ecef_m - p_rx_ecef_m
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    e, n, up = _enu_of_unit(u, lat, lon)
+    unset = np.einsum("ij,ij->i", p_rx_ecef_m, p_rx_ecef_m) < 1.0
+    el = np.where(unset, np.pi / 2.0, np.arcsin(np.clip(up, -1.0, 1.0)))
+    az = np.where(unset, 0.0, np.mod(np.arctan2(e, n), 2.0 * np.pi))
+    iono = np.zeros(m)
+    tropo = np.zeros(m)
+    if with_atmosphere and m:
+        valid = ~unset & (h > -1e3)
+        if atmosphere.iono != "off" and np.any(valid):
+            idx = np.flatnonzero(valid)
+            iono[idx] = klobuchar_l1_delay_m(
+                iono_gps, lat[idx], lon[idx], el[idx], az[idx], tow_s[idx]
+            ) * iono_scale_to(freq_hz[idx])
+            if atmosphere.iono == "klobuchar-own" and iono_bds is not None:
+                bds = idx[system[idx] == "C"]
+                if bds.size:
+                    iono[bds] = klobuchar_l1_delay_m(
+                        iono_bds, lat[bds], lon[bds], el[bds], az[bds], tow_s[bds] - 14.0
+                    ) * ((FREQ_B1I_HZ / freq_hz[bds]) ** 2)
+        if atmosphere.tropo != "off":
+            tv = valid & (h > -100.0) & (h < 1e4)
+            if np.any(tv):
+                idx = np.flatnonzero(tv)
+                tropo[idx] = saastamoinen_delay_m(lat[idx], h[idx], el[idx], atmosphere.humidity)
+    ctx = WeightingContext(el_rad=el, cn0_dbhz=cn0_dbhz, system=system, iono_m=iono, var_eph_m2=var_eph_m2)
+    var = weighting.variance_m2(ctx)
+    return RecordEval(el_rad=el, az_rad=az, iono_m=iono, tropo_m=tropo, var_m2=var)

@@ -1,0 +1,89 @@
+"""``skyfactor spp``: single-point positioning from RINEX, RTKLIB-format ``.pos`` and an every-epoch CSV."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Register the ``spp`` options (see ARCHITECTURE.md, CLI contract)."""
+    p.add_argument("obs", metavar="OBS", help="RINEX observation file (2.10-3.05, optionally gzip)")
+    p.add_argument("nav", metavar="NAV", nargs="+", help="RINEX navigation file(s)")
+    p.add_argument("-o", "--out", dest="out", required=True, metavar="OUT.pos", help="solution file to write")
+    p.add_argument("--ecef", action="store_true", help="ECEF x/y/z columns instead of latitude/longitude/height")
+    p.add_argument("--systems", default="G,C,E", help="constellations to use, e.g. G,C,E (default: %(default)s)")
+    p.add_argument("--elev-mask-deg", type=float, default=15.0, help="elevation mask [deg] (default: 15)")
+    p.add_argument("--cn0-mask-dbhz", type=float, default=0.0, help="C/N0 mask [dB-Hz] (default: off)")
+    p.add_argument(
+        "--weighting", choices=("rtklib", "cn0-elevation"), default="rtklib", help="measurement variance model"
+    )
+    p.add_argument("--estimator", choices=("wls", "graph"), default="wls", help="estimator (default: wls)")
+    p.add_argument("--iono", choices=("klobuchar-gps", "klobuchar-own", "off"), default="klobuchar-gps")
+    p.add_argument("--tropo", choices=("saastamoinen", "off"), default="saastamoinen")
+    p.add_argument(
+        "--max-prn",
+        action="append",
+        default=[],
+        metavar="SYS=N",
+        help="highest PRN used per system (default RTKLIB's: G=32 R=27 E=36 C=50 J=10); e.g. C=63 adds C59-C62",
+    )
+    p.add_argument("--chi2-reject", action="store_true", help="reject epochs failing the chi-square test")
+    p.add_argument("--csv", metavar="OUT.csv", help="also write every epoch, solved or not, as CSV")
+    p.add_argument("-q", "--quiet", action="store_true", help="no summary on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load, solve, write; returns 0 when at least one epoch was solved, 1 otherwise."""
+    from ..estimation._records import AtmosphereSettings
+    from ..estimation.wls import WlsSettings
+    from ..gnss.constellation import parse_systems
+    from ..gnss.weighting import weighting_from_name
+    from .solution_io import write_pos, write_solution_csv
+    from .spp import run_spp, summary_line
+
+    try:
+        systems = tuple(c.value for c in parse_systems(args.systems))
+    except ValueError as exc:
+        raise ConfigError(f"--systems: {exc}") from None
+    max_prn: dict[str, int] = {}
+    for item in args.max_prn:
+        sys_letter, _, n = item.partition("=")
+        if not n.isdigit() or len(sys_letter.strip()) != 1:
+            raise ConfigError(f"--max-prn {item!r}: expected SYS=N, e.g. C=63")
+        max_prn[sys_letter.strip().upper()] = int(n)
+    settings = WlsSettings(
+        systems=systems,
+        elev_mask_rad=float(np.deg2rad(args.elev_mask_deg)),
+        cn0_mask_dbhz=args.cn0_mask_dbhz,
+        weighting=weighting_from_name(args.weighting),
+        atmosphere=AtmosphereSettings(iono=args.iono, tropo=args.tropo),
+        chi2_reject=args.chi2_reject,
+    )
+    result = run_spp(args.obs, args.nav, settings, estimator=args.estimator, max_prn=max_prn)
+    header = [
+        "program   : skyfactor spp",
+        f"inp file  : {args.obs}",
+        *[f"inp file  : {n}" for n in args.nav],
+        f"estimator : {args.estimator}",
+        f"pos mode  : single, systems {','.join(systems)}",
+        f"elev mask : {args.elev_mask_deg:.1f} deg",
+        f"ionos opt : {args.iono}",
+        f"tropo opt : {args.tropo}",
+        f"weighting : {args.weighting}",
+        f"chi2 rej. : {'on' if args.chi2_reject else 'off'}",
+    ]
+    write_pos(args.out, result.solution, ecef=args.ecef, header_lines=header)
+    if args.csv:
+        write_solution_csv(args.csv, result.solution)
+    if not args.quiet:
+        for w in (*result.obs.warnings, *result.nav.warnings):
+            print(f"warning: {w}", file=sys.stderr)
+        print(f"skyfactor spp: {summary_line(result.solution)} -> {args.out}", file=sys.stderr)
+    return 0 if bool(result.solution.ok.any()) else 1

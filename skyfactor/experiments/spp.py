@@ -1,0 +1,80 @@
+"""Single-point positioning from RINEX files: the typed API under ``skyfactor spp``."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..estimation.solution import Solution
+from ..estimation.wls import WlsSettings, solve_wls
+from ..gnss.epoch import MeasurementTable, build_measurements
+from ..gnss.rinex_nav import NavData, read_nav
+from ..gnss.rinex_obs import ObsData, read_obs
+
+__all__ = ["ESTIMATORS", "SppResult", "load_rinex", "run_spp"]
+
+ESTIMATORS = ("wls", "graph")
+"""Estimators ``skyfactor spp --estimator`` accepts."""
+
+
+@dataclass(frozen=True)
+class SppResult:
+    """What :func:`run_spp` produced: the solution, its inputs and timings."""
+
+    solution: Solution
+    table: MeasurementTable
+    obs: ObsData
+    nav: NavData
+    settings: WlsSettings
+    timing_s: dict[str, float] = field(default_factory=dict)
+    """Wall time of each stage [s]: ``load``, ``measurements``, ``solve``."""
+
+
+def load_rinex(
+    obs_path: str | Path, nav_paths: Sequence[str | Path], systems: Sequence[str]
+) -> tuple[ObsData, NavData, MeasurementTable]:
+    """Read observations and navigation data and assemble the measurement table."""
+    obs = read_obs(obs_path)
+    nav = read_nav(list(nav_paths))
+    table = build_measurements(obs, nav, systems=tuple(systems))
+    return obs, nav, table
+
+
+def run_spp(
+    obs_path: str | Path,
+    nav_paths: Sequence[str | Path],
+    settings: WlsSettings = WlsSettings(),
+    estimator: str = "wls",
+    max_prn: dict[str, int] | None = None,
+) -> SppResult:
+    """Solve every epoch of a RINEX observation file with ``estimator`` (``wls`` or ``graph``)."""
+    if estimator not in ESTIMATORS:
+        raise ConfigError(f"unknown estimator {estimator!r}; choose one of {', '.join(ESTIMATORS)}")
+    t0 = time.perf_counter()
+    obs = read_obs(obs_path)
+    nav = read_nav(list(nav_paths))
+    t1 = time.perf_counter()
+    table = build_measurements(obs, nav, systems=settings.systems, max_prn=max_prn)
+    t2 = time.perf_counter()
+    if estimator == "wls":
+        sol = solve_wls(table, nav.iono_gps, settings, iono_bds=nav.iono_bds)
+    else:
+        from ..estimation.graph import GraphSettings, solve_graph
+
+        sol = solve_graph(table, nav.iono_gps, GraphSettings(wls=settings), iono_bds=nav.iono_bds)
+    t3 = time.perf_counter()
+    timing = {"load": t1 - t0, "measurements": t2 - t1, "solve": t3 - t2}
+    return SppResult(solution=sol, table=table, obs=obs, nav=nav, settings=settings, timing_s=timing)
+
+
+def summary_line(sol: Solution) -> str:
+    """One line: epochs solved and the statuses of the others."""
+    statuses, counts = np.unique(sol.status, return_counts=True)
+    others = ", ".join(f"{c} {s}" for s, c in zip(statuses, counts, strict=True) if s != "ok")
+    n_ok = int(sol.ok.sum())
+    return f"{n_ok}/{sol.n_epochs} epochs solved" + (f" ({others})" if others else "")

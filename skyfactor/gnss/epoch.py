@@ -1,0 +1,294 @@
+"""Epoch records: per receiver epoch, the satellites with their pseudorange, Doppler, C/N0 and satellite states.
+
+The layout is decided once (structure of arrays):
+
+- :class:`MeasurementTable` holds every satellite record of a whole recording, flattened, records of one epoch
+  contiguous, with ``epoch_start`` offsets; estimators that batch across epochs (WLS) use it directly.
+- :class:`Epoch` is one epoch's view of the table; a recording is an iterator of epochs.
+
+Satellite states are computed the way RTKLIB's ``satposs`` does: transmission time ``t = t_rx - P / c``,
+satellite clock polynomial at ``t``, ``t -= dt_sv``, then orbit and clock (with the relativistic term) at ``t``.
+Everything is vectorised over all records of the file at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .constants import C_MPS, FREQ_B1C_HZ, FREQ_B1I_HZ, FREQ_G1_HZ, FREQ_G1_STEP_HZ, FREQ_L1_HZ
+from .ephemeris import satellite_clock, satellite_states
+from .rinex_nav import NavData
+from .rinex_obs import ObsData, select_signal
+
+__all__ = ["RTKLIB_MAX_PRN", "Epoch", "MeasurementTable", "build_measurements", "carrier_frequency_hz"]
+
+RTKLIB_MAX_PRN: dict[str, int] = {"G": 32, "R": 27, "E": 36, "C": 50, "J": 10, "S": 58, "I": 14}
+"""Highest PRN per system that RTKLIB EX 2.5 processes (``MAXPRN*`` in rtklib.h; QZSS J01-J10, SBAS S20-S58).
+
+The default of :func:`build_measurements`, so that solutions match RTKLIB's. It leaves out the BeiDou-3 GEOs
+C59-C62 (a known RTKLIB limitation); pass ``max_prn={"C": 63}`` (CLI ``--max-prn C=63``) to use them.
+"""
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def carrier_frequency_hz(
+    system: npt.NDArray[np.str_], code: npt.NDArray[np.str_], glo_channel: npt.ArrayLike | None = None
+) -> FloatArray:
+    """Carrier frequency [Hz] of each record's pseudorange code (band digit of the RINEX 3 code).
+
+    Covers the single-frequency signals skyfactor selects: GPS/QZSS/SBAS L1, Galileo E1, BeiDou B1I (``C2x``)
+    and B1C (``C1x``), GLONASS G1 with its FDMA channel. Unknown combinations give 0 (such records are unusable).
+    """
+    sys_arr = np.asarray(system)
+    code_arr = np.asarray(code)
+    band = np.array([c[1:2] for c in code_arr]) if code_arr.size else np.zeros(0, dtype="<U1")
+    f = np.zeros(sys_arr.shape, dtype=np.float64)
+    l1 = np.isin(sys_arr, ["G", "E", "J", "S"]) & (band == "1")
+    f[l1] = FREQ_L1_HZ
+    f[(sys_arr == "C") & (band == "2")] = FREQ_B1I_HZ
+    f[(sys_arr == "C") & (band == "1")] = FREQ_B1C_HZ
+    glo = (sys_arr == "R") & (band == "1")
+    if np.any(glo):
+        k = np.zeros(sys_arr.shape) if glo_channel is None else np.asarray(glo_channel, dtype=np.float64)
+        f[glo] = FREQ_G1_HZ + np.nan_to_num(k[glo], nan=0.0) * FREQ_G1_STEP_HZ
+    return f
+
+
+@dataclass(frozen=True)
+class MeasurementTable:
+    """All satellite records of a recording (M records over E epochs), records of one epoch contiguous.
+
+    Satellite states are at the signal transmission time, in the ECEF frame of that time (not rotated for
+    Earth rotation: the measurement equation carries the Sagnac term).
+    """
+
+    week: npt.NDArray[np.int64]
+    """(E,) GPS week of each receiver epoch."""
+    tow_s: FloatArray
+    """(E,) receiver epoch, GPST seconds of week, as written in the observation file."""
+    flag: npt.NDArray[np.int8]
+    """(E,) RINEX epoch flag (0 ok, 1 power failure before the epoch)."""
+    line: npt.NDArray[np.int64]
+    """(E,) line of the epoch header in the observation file."""
+    epoch_start: npt.NDArray[np.int64]
+    """(E + 1,) offsets: records of epoch ``i`` are ``epoch_start[i]:epoch_start[i + 1]``."""
+    epoch_index: npt.NDArray[np.int64]
+    """(M,) epoch of each record."""
+    sat: npt.NDArray[np.str_]
+    """(M,) RINEX 3 satellite id."""
+    system: npt.NDArray[np.str_]
+    """(M,) system letter."""
+    code: npt.NDArray[np.str_]
+    """(M,) RINEX 3 code of the pseudorange used ('' when none)."""
+    freq_hz: FloatArray
+    """(M,) carrier frequency of that signal [Hz]."""
+    pr_m: FloatArray
+    """(M,) raw pseudorange [m] (NaN when missing)."""
+    dop_hz: FloatArray
+    """(M,) Doppler [Hz], positive for an approaching satellite (NaN when missing)."""
+    cn0_dbhz: FloatArray
+    """(M,) carrier-to-noise density [dB-Hz] (NaN when missing)."""
+    p_sv_ecef_m: FloatArray
+    """(M, 3) satellite position at transmission [m]."""
+    v_sv_ecef_mps: FloatArray
+    """(M, 3) satellite velocity [m/s]."""
+    dt_sv_s: FloatArray
+    """(M,) satellite clock bias incl. relativistic term [s] (no group delay)."""
+    ddt_sv_sps: FloatArray
+    """(M,) satellite clock drift [s/s]."""
+    tgd_s: FloatArray
+    """(M,) satellite group delay of the signal used [s]; corrected pseudorange = P - c tgd."""
+    var_eph_m2: FloatArray
+    """(M,) ephemeris variance [m^2]."""
+    sv_ok: npt.NDArray[np.bool_]
+    """(M,) the record is usable: pseudorange present, ephemeris found, healthy."""
+    sv_reason: npt.NDArray[np.str_]
+    """(M,) why a record is unusable ('' when usable)."""
+
+    @property
+    def n_epochs(self) -> int:
+        """Number of receiver epochs E."""
+        return int(self.week.shape[0])
+
+    @property
+    def pr_corr_m(self) -> FloatArray:
+        """(M,) pseudorange corrected for the satellite group delay, ``P - c tgd`` [m]."""
+        return np.asarray(self.pr_m - C_MPS * self.tgd_s)
+
+    def epoch(self, i: int) -> Epoch:
+        """The view of epoch ``i``."""
+        s = slice(int(self.epoch_start[i]), int(self.epoch_start[i + 1]))
+        return Epoch(
+            index=i,
+            week=int(self.week[i]),
+            tow_s=float(self.tow_s[i]),
+            flag=int(self.flag[i]),
+            sat=self.sat[s],
+            system=self.system[s],
+            code=self.code[s],
+            freq_hz=self.freq_hz[s],
+            pr_m=self.pr_m[s],
+            dop_hz=self.dop_hz[s],
+            cn0_dbhz=self.cn0_dbhz[s],
+            p_sv_ecef_m=self.p_sv_ecef_m[s],
+            v_sv_ecef_mps=self.v_sv_ecef_mps[s],
+            dt_sv_s=self.dt_sv_s[s],
+            ddt_sv_sps=self.ddt_sv_sps[s],
+            tgd_s=self.tgd_s[s],
+            var_eph_m2=self.var_eph_m2[s],
+            sv_ok=self.sv_ok[s],
+            sv_reason=self.sv_reason[s],
+        )
+
+    def __iter__(self) -> Iterator[Epoch]:
+        return (self.epoch(i) for i in range(self.n_epochs))
+
+
+@dataclass(frozen=True)
+class Epoch:
+    """One receiver epoch: N satellite records (arrays of shape (N,) or (N, 3); units as in MeasurementTable)."""
+
+    index: int
+    """Position of the epoch in its recording."""
+    week: int
+    """GPS week."""
+    tow_s: float
+    """Receiver epoch, GPST seconds of week."""
+    flag: int
+    """RINEX epoch flag."""
+    sat: npt.NDArray[np.str_]
+    system: npt.NDArray[np.str_]
+    code: npt.NDArray[np.str_]
+    freq_hz: FloatArray
+    pr_m: FloatArray
+    dop_hz: FloatArray
+    cn0_dbhz: FloatArray
+    p_sv_ecef_m: FloatArray
+    v_sv_ecef_mps: FloatArray
+    dt_sv_s: FloatArray
+    ddt_sv_sps: FloatArray
+    tgd_s: FloatArray
+    var_eph_m2: FloatArray
+    sv_ok: npt.NDArray[np.bool_]
+    sv_reason: npt.NDArray[np.str_]
+
+    @property
+    def n_sats(self) -> int:
+        """Number of satellite records N."""
+        return int(self.sat.shape[0])
+
+    @property
+    def pr_corr_m(self) -> FloatArray:
+        """(N,) pseudorange corrected for the satellite group delay [m]."""
+        return np.asarray(self.pr_m - C_MPS * self.tgd_s)
+
+
+def build_measurements(
+    obs: ObsData,
+    nav: NavData,
+    systems: Sequence[str] = ("G", "C", "E"),
+    signal_priority: dict[str, tuple[str, ...]] | None = None,
+    max_prn: dict[str, int] | None = None,
+) -> MeasurementTable:
+    """Assemble the measurement table of a recording: select one signal per record, compute satellite states.
+
+    Records of systems not in ``systems`` are dropped (they are not measurements of this run); every epoch of
+    ``obs`` is kept, even when none of its records is usable. Satellites above ``max_prn`` of their system
+    (default :data:`RTKLIB_MAX_PRN`) are kept but marked unusable with reason ``prn_out_of_range``.
+    """
+    limits = dict(RTKLIB_MAX_PRN)
+    if max_prn:
+        limits.update(max_prn)
+    systems = tuple(systems)
+    sat_all = obs.sat
+    sys_all = sat_all.astype("<U1")
+    keep = np.isin(sys_all, systems)
+    n_rec = int(keep.sum())
+    code = np.full(n_rec, "", dtype="<U3")
+    pr = np.full(n_rec, np.nan)
+    dop = np.full(n_rec, np.nan)
+    cn0 = np.full(n_rec, np.nan)
+    sys_kept = sys_all[keep]
+    for s in systems:
+        sel_rows = sys_kept == s
+        if not np.any(sel_rows):
+            continue
+        priority = None if signal_priority is None else signal_priority.get(s)
+        sig = select_signal(obs, s, priority)
+        rows_all = keep & (sys_all == s)
+        code[sel_rows] = sig.code[rows_all]
+        pr[sel_rows] = sig.pr_m[rows_all]
+        dop[sel_rows] = sig.dop_hz[rows_all]
+        cn0[sel_rows] = sig.cn0_dbhz[rows_all]
+    sat = sat_all[keep]
+    epoch_index = obs.epoch_index[keep].astype(np.int64)
+    n_epochs = int(obs.week.shape[0])
+    counts = np.bincount(epoch_index, minlength=n_epochs)
+    epoch_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    glo_k = None
+    if "R" in systems:
+        slots = obs.header.glonass_slots
+        glo_k = np.array([slots.get(str(s), np.nan) for s in sat], dtype=np.float64)
+    freq = carrier_frequency_hz(sys_kept, code, glo_k)
+
+    p_sv = np.full((n_rec, 3), np.nan)
+    v_sv = np.full((n_rec, 3), np.nan)
+    dts = np.full(n_rec, np.nan)
+    ddts = np.full(n_rec, np.nan)
+    tgd = np.zeros(n_rec)
+    var_eph = np.full(n_rec, np.nan)
+    ok = np.zeros(n_rec, dtype=bool)
+    reason = np.full(n_rec, "", dtype="<U16")
+    has_pr = np.isfinite(pr) & (pr > 0.0)
+    reason[~has_pr] = "no_pseudorange"
+    reason[has_pr & (freq <= 0.0)] = "unknown_signal"
+    prn = np.array([int(x[1:]) if x[1:].isdigit() else 0 for x in sat], dtype=np.int64)
+    limit = np.array([limits.get(x, 999) for x in sys_kept], dtype=np.int64) if n_rec else np.zeros(0, int)
+    over = prn > limit
+    reason[has_pr & over] = "prn_out_of_range"
+    candidates = has_pr & (freq > 0.0) & ~over
+    rec_week = obs.week[epoch_index]
+    t_rx = obs.tow_s[epoch_index]
+    for wk in np.unique(rec_week[candidates]):
+        rows = np.flatnonzero(candidates & (rec_week == wk))
+        t_tx = t_rx[rows] - pr[rows] / C_MPS
+        dt_poly = satellite_clock(nav, sat[rows], int(wk), t_tx)
+        t_tx = t_tx - np.nan_to_num(dt_poly, nan=0.0)
+        st = satellite_states(nav, sat[rows], int(wk), t_tx, code=code[rows])
+        p_sv[rows] = st.p_sv_ecef_m
+        v_sv[rows] = st.v_sv_ecef_mps
+        dts[rows] = st.dt_sv_s
+        ddts[rows] = st.ddt_sv_sps
+        tgd[rows] = np.nan_to_num(st.tgd_s, nan=0.0)
+        var_eph[rows] = st.var_eph_m2
+        ok[rows] = st.ok
+        reason[rows] = np.where(st.ok, "", st.reason)
+    return MeasurementTable(
+        week=obs.week.astype(np.int64),
+        tow_s=obs.tow_s.astype(np.float64),
+        flag=obs.flag.astype(np.int8),
+        line=obs.line.astype(np.int64),
+        epoch_start=epoch_start,
+        epoch_index=epoch_index,
+        sat=sat,
+        system=sys_kept,
+        code=code,
+        freq_hz=freq,
+        pr_m=pr,
+        dop_hz=dop,
+        cn0_dbhz=cn0,
+        p_sv_ecef_m=p_sv,
+        v_sv_ecef_mps=v_sv,
+        dt_sv_s=dts,
+        ddt_sv_sps=ddts,
+        tgd_s=tgd,
+        var_eph_m2=var_eph,
+        sv_ok=ok,
+        sv_reason=reason,
+    )
