@@ -85,15 +85,20 @@ def evaluate_records(
     atmosphere: AtmosphereSettings = AtmosphereSettings(),
     weighting: WeightingModel = RtklibWeighting(),
     with_atmosphere: bool = True,
+    llh_rx: FloatArray | None = None,
 ) -> RecordEval:
     """Elevation, azimuth, iono/tropo delays and variances of M records, each at its receiver position.
 
     ``p_rx_ecef_m`` is (M, 3) (the epoch's current estimate repeated per record). A receiver at the Earth's
     centre (not yet initialised) sees every satellite at the zenith and gets no atmospheric correction, as in
-    RTKLIB. ``with_atmosphere=False`` skips the corrections (RTKLIB's first iteration).
+    RTKLIB. ``with_atmosphere=False`` skips the corrections (RTKLIB's first iteration). ``llh_rx`` (M, 3) may
+    pass the receiver's geodetic coordinates when the caller has them (saves a conversion per record).
     """
     m = p_sv_ecef_m.shape[0]
-    llh = ecef_to_llh(p_rx_ecef_m) if m else np.zeros((0, 3))
+    if llh_rx is not None:
+        llh = llh_rx
+    else:
+        llh = ecef_to_llh(p_rx_ecef_m) if m else np.zeros((0, 3))
     lat, lon, h = llh[:, 0], llh[:, 1], llh[:, 2]
     d = p_sv_ecef_m - p_rx_ecef_m
     u = d / np.linalg.norm(d, axis=1, keepdims=True)

@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..gnss.epoch import MeasurementTable
+from ..gnss.frames import ecef_to_llh
 from ..gnss.measurement import pseudorange_residual
 from ..gnss.weighting import RtklibWeighting, WeightingModel
 from ._records import AtmosphereSettings, evaluate_records
@@ -240,6 +241,9 @@ def _solve_wls_batch(
         e_rec = ep[rec]
         p_rx = x[e_rec, :3]
         with_atm = it > 0 or settings.atmosphere_first_iteration
+        llh_ep = np.zeros((n_ep, 3))
+        act_rows = np.flatnonzero(active)
+        llh_ep[act_rows] = ecef_to_llh(x[act_rows, :3])
         ev = evaluate_records(
             p_rx,
             p_sv[rec],
@@ -253,6 +257,7 @@ def _solve_wls_batch(
             atmosphere=settings.atmosphere,
             weighting=settings.weighting,
             with_atmosphere=with_atm,
+            llh_rx=llh_ep[e_rec],
         )
         use = ev.el_rad >= settings.elev_mask_rad
         rec, e_rec, p_rx = rec[use], e_rec[use], p_rx[use]

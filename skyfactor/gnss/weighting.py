@@ -91,7 +91,10 @@ class RtklibWeighting:
     def variance_m2(self, ctx: WeightingContext) -> FloatArray:
         """``EFACT^2 (a^2 + b^2/sin(el)) + cbias^2 + (0.5 I)^2 + (0.3/(sin el + 0.1))^2 + var_eph`` [m^2]."""
         el = np.asarray(ctx.el_rad, dtype=np.float64)
-        fact = np.array([self.efact.get(s, 1.0) for s in ctx.system], dtype=np.float64).reshape(el.shape)
+        system = np.asarray(ctx.system)
+        fact = np.ones(el.shape)
+        for letter in np.unique(system):
+            fact[system == letter] = self.efact.get(str(letter), 1.0)
         sin_el_clamped = np.sin(np.maximum(el, self.min_el_rad))
         var = fact**2 * (self.a_m**2 + self.b_m**2 / sin_el_clamped)
         var = var + self.code_bias_m**2

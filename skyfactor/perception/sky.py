@@ -1,0 +1,606 @@
+"""Sky segmentation of upward-looking fish-eye images: the paper's method and a stronger classical default.
+
+Masks are ``uint8`` images, 255 = sky, 0 = not sky (and 0 outside the fish-eye circle).
+
+- :func:`segment_sky_paper` re-creates the paper's processing (Bai, Wen, Hsu 2020): greyscale, adaptive
+  threshold, median filter. The paper gives neither the block size nor the offset; the values in
+  :class:`PaperSkySettings` are our assumptions (mean-C threshold over a block of 0.8 circle diameters with
+  C = -20: sky where the grey level exceeds the regional mean by 20, so the threshold follows the slow
+  brightness fall-off of the sky instead of acting as an edge detector), chosen by a coarse grid search on
+  three of the shared images (IoU about 0.69 there; smaller blocks did worse).
+- :func:`segment_sky` (the default) classifies every pixel with a logistic model over cheap colour, brightness
+  and texture cues computed on a downscaled square crop of the fish-eye circle (sky is bright, blue or
+  colourless, smooth and brighter than its surroundings; trees are green and textured; facades are warm and
+  textured; the image centre is more often sky), normalised for exposure, then smooths the logit, removes
+  specks and upsamples the logit, so mask boundaries are sub-pixel smooth. The weights
+  (:data:`DEFAULT_SKY_WEIGHTS`) were fitted with :func:`fit_sky_classifier` on the 11 images of the shared
+  ``fisheye_sky_urban`` set; leave-a-group-out numbers are in the tests and the module's report. No
+  downloaded weights, no GPU.
+
+:class:`SkySegmentation` keeps the work-resolution sky probability and a "cleanliness" confidence map (how
+far the classifier is from its decision, smoothed) for the visibility confidence
+(:mod:`skyfactor.perception.visibility`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import InputFileError, SkyfactorError
+
+__all__ = [
+    "DEFAULT_SKY_WEIGHTS",
+    "FEATURE_NAMES",
+    "FisheyeCircle",
+    "PaperSkySettings",
+    "SkyImageError",
+    "SkyMethod",
+    "SkySegmentation",
+    "SkySettings",
+    "detect_circle",
+    "fit_sky_classifier",
+    "load_image",
+    "segment",
+    "segment_sky",
+    "segment_sky_paper",
+    "sky_iou",
+]
+
+FloatArray = npt.NDArray[np.float64]
+F32Array = npt.NDArray[np.float32]
+UInt8Array = npt.NDArray[np.uint8]
+BoolArray = npt.NDArray[np.bool_]
+
+
+class SkyImageError(SkyfactorError):
+    """An image cannot be segmented (empty, wrong shape or type)."""
+
+
+class SkyMethod(StrEnum):
+    """Sky segmentation methods."""
+
+    DEFAULT = "default"
+    """Logistic pixel classifier on colour, brightness and texture cues (:func:`segment_sky`)."""
+    PAPER = "paper"
+    """Greyscale, adaptive threshold, median filter (:func:`segment_sky_paper`)."""
+
+
+@dataclass(frozen=True)
+class FisheyeCircle:
+    """The fish-eye image circle in input pixels (pixel centres at integers)."""
+
+    cx_px: float
+    """Centre x [px]."""
+    cy_px: float
+    """Centre y [px]."""
+    radius_px: float
+    """Radius [px]."""
+
+    def mask(self, height: int, width: int) -> BoolArray:
+        """``(height, width)`` True inside the circle."""
+        yy, xx = np.ogrid[0:height, 0:width]
+        return np.asarray((xx - self.cx_px) ** 2 + (yy - self.cy_px) ** 2 <= self.radius_px**2)
+
+    @classmethod
+    def centred(cls, height: int, width: int, radius_px: float | None = None) -> FisheyeCircle:
+        """Circle centred in the frame; radius defaults to half the shorter side."""
+        r = min(height, width) / 2.0 if radius_px is None else float(radius_px)
+        return cls((width - 1) / 2.0, (height - 1) / 2.0, r)
+
+
+FEATURE_NAMES: tuple[str, ...] = (
+    "grey",
+    "blue_minus_red",
+    "saturation",
+    "green_minus_red",
+    "green_minus_blue",
+    "local_std",
+    "radius",
+    "grey_regional_mean",
+    "grey_minus_regional",
+    "bias",
+)
+"""Names of the pixel features of the default classifier, in weight order (the last is the constant)."""
+
+DEFAULT_SKY_WEIGHTS: tuple[float, ...] = (
+    7.4239,
+    2.7395,
+    -4.7657,
+    -0.0028,
+    -4.5686,
+    -0.7685,
+    -3.9034,
+    7.2039,
+    1.8692,
+    -4.4586,
+)
+"""Logistic weights of :data:`FEATURE_NAMES` (fitted on ``fisheye_sky_urban`` at 256 px, seed 0)."""
+
+
+@dataclass(frozen=True)
+class SkySettings:
+    """Settings of the default segmentation :func:`segment_sky`."""
+
+    work_size_px: int = 256
+    """Side [px] of the square work image the circle's bounding square is resized to (speed vs detail)."""
+    weights: tuple[float, ...] = DEFAULT_SKY_WEIGHTS
+    """Logistic weights, one per entry of :data:`FEATURE_NAMES`."""
+    texture_window_frac: float = 0.022
+    """Side of the local standard-deviation window as a fraction of the circle diameter."""
+    regional_window_frac: float = 0.065
+    """Side of the regional-mean window as a fraction of the circle diameter."""
+    exposure_percentile: float = 95.0
+    """Grey percentile inside the circle that exposure normalisation maps to 200 (of 255)."""
+    smooth_sigma_frac: float = 0.002
+    """Gaussian smoothing of the logit, sigma as a fraction of the circle diameter (0: none)."""
+    min_component_frac: float = 2e-4
+    """Sky or non-sky specks smaller than this fraction of the circle area are flipped."""
+    decision_logit: float = 0.0
+    """Pixels with logit above this are sky (0 = probability 0.5)."""
+    confidence_window_frac: float = 0.02
+    """Window (fraction of the circle diameter) over which the cleanliness map is averaged."""
+    dark_grey_level: float = 12.0
+    """An image whose exposure-reference grey level is below this is flagged invalid (too dark)."""
+
+
+@dataclass(frozen=True)
+class PaperSkySettings:
+    """Settings of the paper's method (greyscale -> adaptive threshold -> median filter)."""
+
+    block_frac: float = 0.8
+    """Adaptive-threshold block side as a fraction of the circle diameter (rounded to an odd number)."""
+    offset_c: float = -20.0
+    """``C`` of ``cv2.adaptiveThreshold``: sky if ``grey > local_mean - C``."""
+    gaussian: bool = False
+    """Use a Gaussian-weighted local mean instead of the box mean."""
+    median_ksize_frac: float = 0.01
+    """Median filter size as a fraction of the circle diameter (rounded to an odd number >= 3)."""
+
+
+@dataclass(frozen=True)
+class SkySegmentation:
+    """Result of :func:`segment_sky`.
+
+    Work-resolution maps cover the square ``[x0, x0 + side) x [y0, y0 + side)`` of input pixels around the
+    circle (``side = 2 radius``), resized to ``work_size x work_size``; :meth:`to_work` maps pixels there.
+    """
+
+    logit_work: F32Array
+    """(n, n) sky logit (log-odds) at work resolution; +inf-free, 0 = undecided, very negative outside."""
+    confidence_work: F32Array
+    """(n, n) cleanliness in [0, 1] at work resolution: local mean of ``|2 p_sky - 1|``."""
+    circle: FisheyeCircle
+    """The fish-eye circle used as region of interest [input px]."""
+    shape: tuple[int, int]
+    """Input image ``(height, width)``."""
+    origin_px: tuple[float, float]
+    """Top-left corner ``(x0, y0)`` of the work square in input pixel-edge coordinates (``x + 0.5``)."""
+    scale: float
+    """Work pixels per input pixel."""
+    valid: bool = True
+    """False when the image could not be segmented meaningfully (see ``reason``); the mask is then all 0."""
+    reason: str = ""
+    """Empty when valid; otherwise what was wrong (e.g. 'too_dark')."""
+    method: SkyMethod = SkyMethod.DEFAULT
+    """Which method produced it."""
+    decision_logit: float = 0.0
+    """Logit threshold of the sky decision."""
+    notes: tuple[str, ...] = field(default_factory=tuple)
+    """Non-fatal remarks (e.g. 'greyscale input: no colour cues')."""
+
+    @cached_property
+    def mask_work(self) -> UInt8Array:
+        """(n, n) uint8 mask at work resolution, 255 = sky."""
+        return np.where(self.logit_work > self.decision_logit, 255, 0).astype(np.uint8)
+
+    @cached_property
+    def prob_sky_work(self) -> F32Array:
+        """(n, n) sky probability at work resolution."""
+        return np.asarray(1.0 / (1.0 + np.exp(-np.clip(self.logit_work, -30, 30))), dtype=np.float32)
+
+    @cached_property
+    def mask(self) -> UInt8Array:
+        """(H, W) uint8 mask at input resolution, 255 = sky, 0 = not sky and outside the circle."""
+        import cv2
+
+        h, w = self.shape
+        if not self.valid:
+            return np.zeros((h, w), np.uint8)
+        # affine from input pixel centres to work pixel centres: u = (x - x0 + 0.5) * s - 0.5
+        s = self.scale
+        x0, y0 = self.origin_px
+        m = np.array([[s, 0.0, (0.5 - x0) * s - 0.5], [0.0, s, (0.5 - y0) * s - 0.5]])
+        full = cv2.warpAffine(
+            self.logit_work,
+            m,
+            (w, h),
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=-30.0,
+        )
+        out = np.where(full > self.decision_logit, 255, 0).astype(np.uint8)
+        out[~self.circle.mask(h, w)] = 0
+        return out
+
+    def to_work(self, pixels_xy: npt.ArrayLike) -> FloatArray:
+        """Work-resolution coordinates ``(N, 2)`` of input pixels ``(N, 2)`` (pixel centres at integers)."""
+        p = np.atleast_2d(np.asarray(pixels_xy, dtype=np.float64))
+        o = np.asarray(self.origin_px)
+        return np.asarray((p - o + 0.5) * self.scale - 0.5)
+
+
+# ------------------------------------------------------------------------------------------------ input
+def load_image(path: str | Path) -> UInt8Array:
+    """Read an image file (JPEG, PNG, ...) as uint8 BGR or greyscale.
+
+    Raises :class:`InputFileError` for a missing, empty, undecodable or truncated file.
+    """
+    import cv2
+
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise InputFileError(p, f"cannot read the image ({exc.strerror}); check the path") from exc
+    if not data:
+        raise InputFileError(p, "the image file is empty")
+    if data[:2] == b"\xff\xd8" and b"\xff\xd9" not in data[-64:]:
+        raise InputFileError(
+            p, "the JPEG file is truncated (no end-of-image marker); re-export or re-copy it"
+        )
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InputFileError(p, "cannot decode the image (corrupt or not an image format OpenCV reads)")
+    if img.dtype == np.uint16:
+        img = (np.asarray(img, np.uint16) >> 8).astype(np.uint8)
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = img[:, :, :3]
+    return np.ascontiguousarray(img)
+
+
+def _check_image(image: npt.ArrayLike) -> tuple[UInt8Array, list[str]]:
+    """Validated uint8 BGR image (greyscale is replicated, with a note)."""
+    notes: list[str] = []
+    img = np.asarray(image)
+    if img.size == 0:
+        raise SkyImageError("the image is empty (0 pixels); pass an H x W x 3 uint8 BGR image")
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim == 2:
+        notes.append("greyscale input: no colour cues")
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    if img.ndim != 3 or img.shape[2] not in (3, 4):
+        raise SkyImageError(f"expected an H x W x 3 BGR image, got shape {img.shape}")
+    img = img[:, :, :3]
+    if min(img.shape[:2]) < 16:
+        raise SkyImageError(
+            f"the image is too small to segment ({img.shape[1]} x {img.shape[0]} px; need >= 16)"
+        )
+    if img.dtype != np.uint8:
+        if np.issubdtype(img.dtype, np.floating):
+            mx = float(np.nanmax(img)) if np.any(np.isfinite(img)) else 0.0
+            img = np.clip(np.nan_to_num(img) * (255.0 if mx <= 1.0 else 1.0), 0, 255).astype(np.uint8)
+        elif img.dtype == np.uint16:
+            img = (img.astype(np.uint16) >> 8).astype(np.uint8)
+        else:
+            raise SkyImageError(
+                f"unsupported image dtype {img.dtype}; pass uint8 (or uint16 / float in [0, 1])"
+            )
+    return np.ascontiguousarray(img), notes
+
+
+def detect_circle(image: npt.ArrayLike, white_level: int = 235) -> FisheyeCircle:
+    """The fish-eye circle of an image that is white (or black) outside it, else the centred inscribed circle.
+
+    The image is reduced to about 128 px, pixels that are not near-white (and not near-black) are taken as
+    the disc, holes are filled, and the circle has the disc's centroid and area-equivalent radius.
+    """
+    import cv2
+
+    img, _ = _check_image(image)
+    h, w = img.shape[:2]
+    s = min(1.0, 128.0 / max(h, w))
+    small = cv2.resize(img, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
+    lo = small.min(axis=2)
+    hi = small.max(axis=2)
+    fallback = FisheyeCircle.centred(h, w)
+    for outside in (lo >= white_level, hi <= 8):
+        # the exterior is what is connected to the frame border
+        border = np.concatenate([outside[0], outside[-1], outside[:, 0], outside[:, -1]])
+        if border.mean() < 0.5:
+            continue
+        n, labels = cv2.connectedComponents(outside.astype(np.uint8), connectivity=4)
+        edge_labels = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+        edge_labels = edge_labels[edge_labels > 0]
+        exterior = np.isin(labels, edge_labels) & outside
+        disc = ~exterior
+        area = float(disc.sum())
+        if area < 0.2 * disc.size or exterior.sum() < 0.02 * disc.size:
+            continue
+        ys, xs = np.nonzero(disc)
+        cx = (float(xs.mean()) + 0.5) / s - 0.5
+        cy = (float(ys.mean()) + 0.5) / s - 0.5
+        r = math.sqrt(area / math.pi) / s
+        del n
+        return FisheyeCircle(cx, cy, r)
+    return fallback
+
+
+# --------------------------------------------------------------------------------------------- features
+def _odd(x: float, minimum: int = 3) -> int:
+    k = max(minimum, round(x))
+    return k if k % 2 == 1 else k + 1
+
+
+def _work_square(
+    img: UInt8Array, circle: FisheyeCircle, n: int
+) -> tuple[UInt8Array, tuple[float, float], float]:
+    """The circle's bounding square resized to ``n x n`` (black where it leaves the image)."""
+    import cv2
+
+    side = 2.0 * circle.radius_px
+    x0 = circle.cx_px + 0.5 - circle.radius_px
+    y0 = circle.cy_px + 0.5 - circle.radius_px
+    s = n / side
+    h, w = img.shape[:2]
+    # area-downscale the whole image first (anti-aliasing), then crop/pad with an affine warp
+    if s < 0.75:
+        sw, sh = max(1, round(w * s)), max(1, round(h * s))
+        small = cv2.resize(img, (sw, sh), interpolation=cv2.INTER_AREA)
+        sx, sy = sw / w, sh / h
+    else:
+        small, sx, sy = img, 1.0, 1.0
+    # work pixel centre u maps to input x = (u + 0.5) / s + x0 - 0.5, i.e. small pixel (x + 0.5) * sx - 0.5
+    a = np.array(
+        [
+            [sx / s, 0.0, (0.5 / s + x0 - 0.5 + 0.5) * sx - 0.5],
+            [0.0, sy / s, (0.5 / s + y0 - 0.5 + 0.5) * sy - 0.5],
+        ]
+    )
+    work = cv2.warpAffine(
+        small, a, (n, n), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT
+    )
+    return np.asarray(work, np.uint8), (x0, y0), s
+
+
+def _features(work: UInt8Array, settings: SkySettings) -> tuple[list[F32Array], BoolArray, float]:
+    """Feature maps (F-1 of (n, n)) without the bias, the in-circle mask and the exposure reference grey."""
+    import cv2
+
+    n = work.shape[0]
+    yy, xx = np.ogrid[0:n, 0:n]
+    c = (n - 1) / 2.0
+    rr = (np.sqrt((xx - c) ** 2 + (yy - c) ** 2) / (n / 2.0)).astype(np.float32)
+    inside = rr <= 1.0
+    f = work.astype(np.float32)
+    grey = cv2.cvtColor(work, cv2.COLOR_BGR2GRAY)
+    hist = np.bincount(grey[rr <= 0.95].ravel(), minlength=256)
+    cdf = np.cumsum(hist)
+    ref = float(np.searchsorted(cdf, cdf[-1] * settings.exposure_percentile / 100.0)) if cdf[-1] else 0.0
+    gain = 200.0 / max(ref, 1.0)
+    f *= gain
+    b, g, r = f[:, :, 0], f[:, :, 1], f[:, :, 2]
+    gr = 0.114 * b + 0.587 * g + 0.299 * r
+    mx = np.maximum(np.maximum(b, g), r)
+    mn = np.minimum(np.minimum(b, g), r)
+    k1 = _odd(settings.texture_window_frac * n)
+    k2 = _odd(settings.regional_window_frac * n)
+    mu = cv2.blur(gr, (k1, k1))
+    sd = np.sqrt(np.maximum(cv2.blur(gr * gr, (k1, k1)) - mu * mu, 0.0))
+    mu2 = cv2.blur(gr, (k2, k2))
+    feats = [
+        gr / 255.0,
+        (b - r) / 50.0,
+        (mx - mn) / (mx + 1.0),
+        (g - r) / 30.0,
+        (g - b) / 30.0,
+        sd / 20.0,
+        rr,
+        mu2 / 255.0,
+        (gr - mu2) / 30.0,
+    ]
+    return feats, np.asarray(inside), ref
+
+
+def _logit(feats: list[F32Array], weights: Sequence[float]) -> F32Array:
+    """``w . features + bias`` without materialising the feature stack."""
+    z = np.full(feats[0].shape, weights[-1], np.float32)
+    for f, wk in zip(feats, weights[:-1], strict=True):
+        z += np.float32(wk) * f
+    return z
+
+
+def _remove_specks(sky: BoolArray, inside: BoolArray, min_area_px: int) -> BoolArray:
+    import cv2
+
+    if min_area_px <= 1:
+        return sky
+    out = sky.copy()
+    for value in (True, False):
+        region = (out == value) & inside
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(region.astype(np.uint8), connectivity=8)
+        small = stats[:, cv2.CC_STAT_AREA] < min_area_px
+        small[0] = False
+        if np.any(small):
+            out[small[labels]] = not value
+        del n
+    return out
+
+
+# ----------------------------------------------------------------------------------------------- methods
+def segment_sky(
+    image: npt.ArrayLike,
+    settings: SkySettings = SkySettings(),
+    circle: FisheyeCircle | float | None = None,
+) -> SkySegmentation:
+    """Segment the sky of a fish-eye image (BGR uint8 ``(H, W, 3)``, greyscale accepted).
+
+    ``circle`` is the region of interest: a :class:`FisheyeCircle`, a radius [px] (centred circle), or None to
+    detect it (:func:`detect_circle`). Raises :class:`SkyImageError` for unusable arrays; an all-dark image
+    gives ``valid=False, reason='too_dark'``.
+    """
+    import cv2
+
+    img, notes = _check_image(image)
+    h, w = img.shape[:2]
+    if circle is None:
+        circ = detect_circle(img)
+    elif isinstance(circle, FisheyeCircle):
+        circ = circle
+    else:
+        circ = FisheyeCircle.centred(h, w, float(circle))
+    if not circ.radius_px > 4.0:
+        raise SkyImageError(f"the fish-eye circle radius {circ.radius_px!r} px is too small")
+    if len(settings.weights) != len(FEATURE_NAMES):
+        raise SkyImageError(
+            f"SkySettings.weights has {len(settings.weights)} values; "
+            f"expected {len(FEATURE_NAMES)} ({', '.join(FEATURE_NAMES)})"
+        )
+    n = int(settings.work_size_px)
+    work, origin, s = _work_square(img, circ, n)
+    feats, inside, ref = _features(work, settings)
+    logit = _logit(feats, settings.weights)
+    sigma = settings.smooth_sigma_frac * n
+    if sigma > 0.3:
+        logit = np.asarray(cv2.GaussianBlur(logit, (0, 0), sigma), np.float32)
+    sky = logit > settings.decision_logit
+    min_area = int(settings.min_component_frac * math.pi * (n / 2.0) ** 2)
+    cleaned = _remove_specks(sky, inside, min_area)
+    flipped = cleaned != sky
+    if np.any(flipped):  # push flipped specks just across the decision so the mask and logit agree
+        logit = np.where(flipped, np.where(cleaned, 0.25, -0.25) + settings.decision_logit, logit)
+    logit = np.where(inside, logit, -30.0).astype(np.float32)
+    p = 1.0 / (1.0 + np.exp(-np.clip(logit, -30.0, 30.0)))
+    k = _odd(settings.confidence_window_frac * n)
+    conf = cv2.blur(np.abs(2.0 * p - 1.0).astype(np.float32), (k, k))
+    valid, reason = True, ""
+    if ref < settings.dark_grey_level:
+        valid, reason = False, "too_dark"
+        logit = np.full_like(logit, -30.0)
+        conf = np.zeros_like(conf)
+    return SkySegmentation(
+        logit_work=np.ascontiguousarray(logit, np.float32),
+        confidence_work=np.ascontiguousarray(conf, np.float32),
+        circle=circ,
+        shape=(h, w),
+        origin_px=origin,
+        scale=s,
+        valid=valid,
+        reason=reason,
+        method=SkyMethod.DEFAULT,
+        decision_logit=settings.decision_logit,
+        notes=tuple(notes),
+    )
+
+
+def segment_sky_paper(
+    image: npt.ArrayLike,
+    settings: PaperSkySettings = PaperSkySettings(),
+    circle: FisheyeCircle | float | None = None,
+) -> UInt8Array:
+    """The paper's sky mask: greyscale -> ``cv2.adaptiveThreshold`` (binary, sky bright) -> median filter.
+
+    Returns ``(H, W)`` uint8, 255 = sky, 0 = not sky (0 outside the circle, detected when ``circle`` is None).
+    """
+    import cv2
+
+    img, _ = _check_image(image)
+    h, w = img.shape[:2]
+    if circle is None:
+        circ = detect_circle(img)
+    elif isinstance(circle, FisheyeCircle):
+        circ = circle
+    else:
+        circ = FisheyeCircle.centred(h, w, float(circle))
+    grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    inside = circ.mask(h, w)
+    grey = np.where(inside, grey, 0).astype(np.uint8)  # outside the circle is not sky (white there otherwise)
+    diameter = 2.0 * circ.radius_px
+    block = _odd(settings.block_frac * diameter)
+    method = cv2.ADAPTIVE_THRESH_GAUSSIAN_C if settings.gaussian else cv2.ADAPTIVE_THRESH_MEAN_C
+    binary = cv2.adaptiveThreshold(grey, 255, method, cv2.THRESH_BINARY, block, settings.offset_c)
+    binary = cv2.medianBlur(binary, min(_odd(settings.median_ksize_frac * diameter), 255))
+    binary[~inside] = 0
+    return np.asarray(binary, np.uint8)
+
+
+def segment(
+    image: npt.ArrayLike,
+    method: SkyMethod | str = SkyMethod.DEFAULT,
+    circle: FisheyeCircle | float | None = None,
+    settings: SkySettings | None = None,
+    paper_settings: PaperSkySettings | None = None,
+) -> UInt8Array:
+    """Input-resolution mask (255 = sky) by either method; a convenience for the CLI."""
+    m = SkyMethod(method)
+    if m is SkyMethod.PAPER:
+        return segment_sky_paper(image, paper_settings or PaperSkySettings(), circle)
+    return segment_sky(image, settings or SkySettings(), circle).mask
+
+
+# ------------------------------------------------------------------------------------------ evaluation
+def sky_iou(pred_mask: npt.ArrayLike, truth_mask: npt.ArrayLike, circle: FisheyeCircle) -> float:
+    """Intersection over union of the sky class (> 127) counted only inside ``circle``."""
+    pred = np.asarray(pred_mask) > 127
+    truth = np.asarray(truth_mask) > 127
+    if pred.shape != truth.shape:
+        raise SkyImageError(f"mask shapes differ: {pred.shape} vs {truth.shape}")
+    inside = circle.mask(*pred.shape[:2])
+    union = int(np.count_nonzero((pred | truth) & inside))
+    return 1.0 if union == 0 else int(np.count_nonzero(pred & truth & inside)) / union
+
+
+def fit_sky_classifier(
+    images: Sequence[npt.ArrayLike],
+    masks: Sequence[npt.ArrayLike],
+    settings: SkySettings = SkySettings(),
+    circles: Sequence[FisheyeCircle | None] | None = None,
+    max_samples: int = 200_000,
+    l2: float = 1e-4,
+    seed: int = 0,
+) -> tuple[float, ...]:
+    """Fit the default classifier's logistic weights (:data:`FEATURE_NAMES` order) on labelled images.
+
+    Minimises ``mean(log(1 + exp(-y z))) + l2 |w|^2`` with ``z = w . features`` over at most ``max_samples``
+    in-circle work pixels drawn at random (``seed``); masks are 255 = sky.
+    """
+    from scipy.optimize import minimize
+
+    xs, ys = [], []
+    n = settings.work_size_px
+    for k, (image, truth) in enumerate(zip(images, masks, strict=True)):
+        img, _ = _check_image(image)
+        c = circles[k] if circles is not None else None
+        circ = c if c is not None else detect_circle(img)
+        work, _, _ = _work_square(img, circ, n)
+        feats, inside, _ = _features(work, settings)
+        t = (np.asarray(truth) > 127).astype(np.uint8)
+        if t.ndim == 3:
+            t = t[:, :, 0]
+        tw, _, _ = _work_square(np.repeat(t[:, :, None] * 255, 3, axis=2), circ, n)
+        xs.append(np.stack([f[inside] for f in feats], axis=1))
+        ys.append(tw[:, :, 0][inside] > 127)
+    x = np.vstack(xs).astype(np.float64)
+    y = np.concatenate(ys).astype(np.float64)
+    rng = np.random.default_rng(seed)
+    if len(y) > max_samples:
+        sel = rng.choice(len(y), max_samples, replace=False)
+        x, y = x[sel], y[sel]
+    xb = np.hstack([x, np.ones((len(y), 1))])
+
+    def loss(wv: FloatArray) -> tuple[float, FloatArray]:
+        z = xb @ wv
+        p = 1.0 / (1.0 + np.exp(-z))
+        val = float(np.mean(np.logaddexp(0.0, z) - y * z) + l2 * wv @ wv)
+        return val, np.asarray(xb.T @ (p - y) / len(y) + 2.0 * l2 * wv)
+
+    res = minimize(loss, np.zeros(xb.shape[1]), jac=True, method="L-BFGS-B")
+    return tuple(round(float(v), 4) for v in res.x)

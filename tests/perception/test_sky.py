@@ -1,0 +1,176 @@
+"""Tests of sky segmentation: real-image IoU, drawn images, bad input."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skyfactor.errors import InputFileError
+from skyfactor.perception.sky import (
+    FisheyeCircle,
+    SkyImageError,
+    SkySettings,
+    detect_circle,
+    fit_sky_classifier,
+    load_image,
+    segment_sky,
+    segment_sky_paper,
+    sky_iou,
+)
+
+
+def _shared_data() -> Path:
+    env = os.environ.get("SKYFACTOR_SHARED_DATA")
+    if env:
+        return Path(env)
+    return (Path(__file__).parents[2] / ".." / "shared" / "data" / "real").resolve()
+
+
+SKY_DIR = _shared_data() / "fisheye_sky_urban"
+CIRCLE_926 = FisheyeCircle.centred(926, 926, 462.0)
+
+
+def _real_set() -> tuple[list[str], list[np.ndarray], list[np.ndarray]]:
+    if not (SKY_DIR / "images").is_dir():
+        pytest.skip(f"shared real sky images not found at {SKY_DIR}")
+    import cv2
+
+    ids = sorted(p.stem for p in (SKY_DIR / "images").glob("*.jpg"))
+    imgs = [load_image(SKY_DIR / "images" / f"{i}.jpg") for i in ids]
+    masks = [cv2.imread(str(SKY_DIR / "masks" / f"{i}.png"), cv2.IMREAD_GRAYSCALE) for i in ids]
+    return ids, imgs, masks
+
+
+def test_real_images_default_iou_and_paper_is_lower() -> None:
+    ids, imgs, masks = _real_set()
+    ours = [sky_iou(segment_sky(im).mask, m, CIRCLE_926) for im, m in zip(imgs, masks, strict=True)]
+    paper = [sky_iou(segment_sky_paper(im), m, CIRCLE_926) for im, m in zip(imgs, masks, strict=True)]
+    assert np.mean(ours) >= 0.90, dict(zip(ids, np.round(ours, 3), strict=True))
+    assert min(ours) >= 0.78
+    assert 0.3 < np.mean(paper) < np.mean(ours)
+
+
+@pytest.mark.slow
+def test_real_images_leave_a_group_out() -> None:
+    """Weights refitted without a block of neighbouring (near-duplicate) frames still reach 0.90 on it."""
+    _, imgs, masks = _real_set()
+    groups = [range(0, 5), range(5, 8), range(8, 11)]
+    scores = []
+    for g in groups:
+        train = [k for k in range(len(imgs)) if k not in g]
+        w = fit_sky_classifier([imgs[k] for k in train], [masks[k] for k in train], max_samples=60_000)
+        st = SkySettings(weights=w)
+        scores += [sky_iou(segment_sky(imgs[k], st).mask, masks[k], CIRCLE_926) for k in g]
+    assert np.mean(scores) >= 0.90
+
+
+def test_detect_circle_on_real_image() -> None:
+    _, imgs, _ = _real_set()
+    c = detect_circle(imgs[0])
+    assert c.cx_px == pytest.approx(462.5, abs=3)
+    assert c.cy_px == pytest.approx(462.5, abs=3)
+    assert c.radius_px == pytest.approx(462, abs=6)
+
+
+def _drawn(n: int = 600, seed: int = 0, white_outside: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Bright gradient sky disc with dark rectangles; returns the image and its true mask."""
+    rng = np.random.default_rng(seed)
+    c = (n - 1) / 2
+    yy, xx = np.mgrid[0:n, 0:n]
+    r = np.hypot(xx - c, yy - c)
+    inside = r <= n / 2
+    t = r / (n / 2)
+    img = np.full((n, n, 3), 255 if white_outside else 0, np.float64)
+    sky = np.stack([240 - 40 * t, 215 - 45 * t, 185 - 60 * t], axis=-1)
+    img[inside] = sky[inside]
+    truth = inside.copy()
+    for x0, y0, x1, y1, colour in [
+        (0, 0, int(0.3 * n), n, (70, 80, 95)),
+        (int(0.6 * n), int(0.7 * n), int(0.85 * n), n, (50, 90, 60)),
+        (int(0.45 * n), int(0.05 * n), int(0.6 * n), int(0.2 * n), (90, 90, 110)),
+    ]:
+        blk = inside & (xx >= x0) & (xx < x1) & (yy >= y0) & (yy < y1)
+        img[blk] = colour
+        truth &= ~blk
+    img[inside] += rng.normal(0, 3, (int(inside.sum()), 3))
+    return np.clip(img, 0, 255).astype(np.uint8), (truth * 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("work", [128, 256])
+def test_drawn_image_is_segmented_nearly_perfectly(work: int) -> None:
+    img, truth = _drawn()
+    seg = segment_sky(img, SkySettings(work_size_px=work))
+    assert seg.valid
+    circle = FisheyeCircle.centred(600, 600, 295.0)
+    assert sky_iou(seg.mask, truth, circle) > 0.97
+    assert seg.mask.shape == (600, 600) and seg.mask.dtype == np.uint8
+    assert set(np.unique(seg.mask)) <= {0, 255}
+    # cleanliness is high in open sky, lower at the wall's edge
+    wx = seg.to_work([[450.0, 300.0], [180.0, 300.0]])
+    cw = seg.confidence_work
+    assert cw[int(wx[0, 1]), int(wx[0, 0])] > 0.8
+    assert cw[int(wx[1, 1]), int(wx[1, 0])] < cw[int(wx[0, 1]), int(wx[0, 0])]
+
+
+def test_drawn_image_without_white_border_uses_given_radius() -> None:
+    img, truth = _drawn(white_outside=False)
+    seg = segment_sky(img, circle=300.0)
+    assert sky_iou(seg.mask, truth, FisheyeCircle.centred(600, 600, 295.0)) > 0.97
+
+
+def test_paper_method_on_drawn_image() -> None:
+    img, truth = _drawn()
+    m = segment_sky_paper(img)
+    assert m.dtype == np.uint8 and m.shape == truth.shape
+    assert sky_iou(m, truth, FisheyeCircle.centred(600, 600, 295.0)) > 0.8
+
+
+def test_bad_arrays() -> None:
+    with pytest.raises(SkyImageError, match="the image is empty"):
+        segment_sky(np.zeros((0, 0, 3), np.uint8))
+    with pytest.raises(SkyImageError, match=r"expected an H x W x 3 BGR image, got shape \(4, 4, 4, 4\)"):
+        segment_sky(np.zeros((4, 4, 4, 4), np.uint8))
+    with pytest.raises(SkyImageError, match="too small to segment"):
+        segment_sky(np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(SkyImageError, match="the image is empty"):
+        segment_sky_paper(np.zeros((0, 5), np.uint8))
+
+
+def test_all_black_is_flagged_invalid() -> None:
+    seg = segment_sky(np.zeros((300, 300, 3), np.uint8))
+    assert not seg.valid and seg.reason == "too_dark"
+    assert not np.any(seg.mask)
+
+
+def test_single_channel_is_accepted_with_a_note() -> None:
+    img, _ = _drawn()
+    grey = img.mean(axis=2).astype(np.uint8)
+    seg = segment_sky(grey)
+    assert "greyscale input: no colour cues" in seg.notes
+    assert seg.mask.shape == grey.shape
+
+
+def test_load_image_errors(tmp_path: Path) -> None:
+    import cv2
+
+    img, _ = _drawn(200)
+    good = tmp_path / "a.jpg"
+    cv2.imwrite(str(good), img)
+    assert load_image(good).shape == (200, 200, 3)
+    trunc = tmp_path / "t.jpg"
+    trunc.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    with pytest.raises(InputFileError, match=r"t.jpg: the JPEG file is truncated"):
+        load_image(trunc)
+    empty = tmp_path / "e.png"
+    empty.write_bytes(b"")
+    with pytest.raises(InputFileError, match=r"e\.png: the image file is empty"):
+        load_image(empty)
+    junk = tmp_path / "j.png"
+    junk.write_bytes(b"not an image at all")
+    with pytest.raises(InputFileError, match="cannot decode the image"):
+        load_image(junk)
+    with pytest.raises(InputFileError, match="cannot read the image"):
+        load_image(tmp_path / "missing.png")
