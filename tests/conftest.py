@@ -8,7 +8,9 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_REAL = Path(os.environ.get("SKYFACTOR_SHARED_DATA", REPO.parent / "shared" / "data" / "real")).resolve()
+SHARED_REAL = Path(
+    os.environ.get("SKYFACTOR_SHARED_DATA", REPO.parent / "shared" / "data" / "real")
+).resolve()
 
 
 def real_data(*parts: str) -> Path:

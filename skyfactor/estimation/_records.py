@@ -39,7 +39,9 @@ class AtmosphereSettings:
 
     def __post_init__(self) -> None:
         if self.iono not in IONO_MODELS:
-            raise ConfigError(f"unknown ionosphere model {self.iono!r}; choose one of {', '.join(IONO_MODELS)}")
+            raise ConfigError(
+                f"unknown ionosphere model {self.iono!r}; choose one of {', '.join(IONO_MODELS)}"
+            )
         if self.tropo not in TROPO_MODELS:
             raise ConfigError(
                 f"unknown troposphere model {self.tropo!r}; choose one of {', '.join(TROPO_MODELS)}"
@@ -63,7 +65,9 @@ class RecordEval:
         return np.asarray(self.iono_m + self.tropo_m)
 
 
-def _enu_of_unit(u: FloatArray, lat: FloatArray, lon: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _enu_of_unit(
+    u: FloatArray, lat: FloatArray, lon: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
     e = -so * u[:, 0] + co * u[:, 1]
     n = -sl * co * u[:, 0] - sl * so * u[:, 1] + cl * u[:, 2]

@@ -152,13 +152,21 @@ def solve_wls(
     solved predecessor, which reproduces RTKLIB's sequential start without giving up the batching.
     """
     kwargs = dict(
-        iono_bds=iono_bds, exclude=exclude, pr_offset_m=pr_offset_m, var_extra_m2=var_extra_m2, estimator=estimator
+        iono_bds=iono_bds,
+        exclude=exclude,
+        pr_offset_m=pr_offset_m,
+        var_extra_m2=var_extra_m2,
+        estimator=estimator,
     )
     if x0_ecef_m is not None or settings.start == "origin":
         return _solve_wls_batch(table, iono_gps, settings, x0_ecef_m=x0_ecef_m, **kwargs)  # type: ignore[arg-type]
     first = _solve_wls_batch(table, iono_gps, settings, x0_ecef_m=None, **kwargs)  # type: ignore[arg-type]
     return _solve_wls_batch(
-        table, iono_gps, settings, x0_ecef_m=previous_solution_start(first), **kwargs  # type: ignore[arg-type]
+        table,
+        iono_gps,
+        settings,
+        x0_ecef_m=previous_solution_start(first),
+        **kwargs,  # type: ignore[arg-type]
     )
 
 
@@ -311,7 +319,7 @@ def _solve_wls_batch(
         except np.linalg.LinAlgError:
             qinv = np.full_like(sub, np.nan)
             bad = np.ones(act_idx.size, dtype=bool)
-            for t, i in enumerate(act_idx):
+            for t in range(act_idx.size):
                 try:
                     qinv[t] = np.linalg.inv(sub[t])
                     bad[t] = False

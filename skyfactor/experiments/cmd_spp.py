@@ -17,12 +17,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("obs", metavar="OBS", help="RINEX observation file (2.10-3.05, optionally gzip)")
     p.add_argument("nav", metavar="NAV", nargs="+", help="RINEX navigation file(s)")
     p.add_argument("-o", "--out", dest="out", required=True, metavar="OUT.pos", help="solution file to write")
-    p.add_argument("--ecef", action="store_true", help="ECEF x/y/z columns instead of latitude/longitude/height")
-    p.add_argument("--systems", default="G,C,E", help="constellations to use, e.g. G,C,E (default: %(default)s)")
+    p.add_argument(
+        "--ecef", action="store_true", help="ECEF x/y/z columns instead of latitude/longitude/height"
+    )
+    p.add_argument(
+        "--systems", default="G,C,E", help="constellations to use, e.g. G,C,E (default: %(default)s)"
+    )
     p.add_argument("--elev-mask-deg", type=float, default=15.0, help="elevation mask [deg] (default: 15)")
     p.add_argument("--cn0-mask-dbhz", type=float, default=0.0, help="C/N0 mask [dB-Hz] (default: off)")
     p.add_argument(
-        "--weighting", choices=("rtklib", "cn0-elevation"), default="rtklib", help="measurement variance model"
+        "--weighting",
+        choices=("rtklib", "cn0-elevation"),
+        default="rtklib",
+        help="measurement variance model",
     )
     p.add_argument("--estimator", choices=("wls", "graph"), default="wls", help="estimator (default: wls)")
     p.add_argument("--iono", choices=("klobuchar-gps", "klobuchar-own", "off"), default="klobuchar-gps")

@@ -96,7 +96,11 @@ def write_solution_csv(path: str | Path, solution: Solution) -> None:
         llh_all = ecef_to_llh(np.nan_to_num(solution.p_ecef_m))
         for i in range(solution.n_epochs):
             ok = bool(solution.ok[i])
-            row: list[str] = [str(int(solution.week[i])), repr(float(solution.tow_s[i])), str(solution.status[i])]
+            row: list[str] = [
+                str(int(solution.week[i])),
+                repr(float(solution.tow_s[i])),
+                str(solution.status[i]),
+            ]
             row.append(str(solution.reason[i]))
             if ok:
                 p = solution.p_ecef_m[i]
@@ -105,7 +109,14 @@ def write_solution_csv(path: str | Path, solution: Solution) -> None:
                 row += [_fmt(p[0]), _fmt(p[1]), _fmt(p[2])]
                 row += [_fmt(np.rad2deg(llh[0])), _fmt(np.rad2deg(llh[1])), _fmt(llh[2])]
                 row.append(str(int(solution.n_sats[i])))
-                row += [_fmt(q[0, 0]), _fmt(q[0, 1]), _fmt(q[0, 2]), _fmt(q[1, 1]), _fmt(q[1, 2]), _fmt(q[2, 2])]
+                row += [
+                    _fmt(q[0, 0]),
+                    _fmt(q[0, 1]),
+                    _fmt(q[0, 2]),
+                    _fmt(q[1, 1]),
+                    _fmt(q[1, 2]),
+                    _fmt(q[2, 2]),
+                ]
                 row += [_fmt(v) for v in solution.dops[i]]
                 row.append(_fmt(tow_sol[i]))
             else:
@@ -153,7 +164,9 @@ def read_pos(path: str | Path) -> PosFile:
         try:
             vals = [float(v) for v in parts[:15]]
         except ValueError:
-            raise InputFileError(p, "non-numeric column; only GPST week/tow time format is supported", n) from None
+            raise InputFileError(
+                p, "non-numeric column; only GPST week/tow time format is supported", n
+            ) from None
         rows.append(vals + [np.nan] * (15 - len(vals)))
     a = np.array(rows, dtype=np.float64).reshape(-1, 15)
     xyz = a[:, 2:5]

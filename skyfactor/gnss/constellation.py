@@ -29,8 +29,7 @@ class Constellation(enum.Enum):
             return cls(letter)
         except ValueError:
             raise ValueError(
-                f"unknown GNSS system letter {letter!r}; expected one of "
-                f"{', '.join(c.value for c in cls)}"
+                f"unknown GNSS system letter {letter!r}; expected one of {', '.join(c.value for c in cls)}"
             ) from None
 
 

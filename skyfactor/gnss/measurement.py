@@ -57,7 +57,9 @@ def pseudorange_residual(
     """
     sv = np.asarray(p_sv_ecef_m, dtype=np.float64)
     model_range, u = geometric_range_m(p_rx_ecef_m, sv)
-    r = np.asarray(pr_m) - (model_range + np.asarray(b_rx_m) - C_MPS * np.asarray(dt_sv_s) + np.asarray(delay_m))
+    r = np.asarray(pr_m) - (
+        model_range + np.asarray(b_rx_m) - C_MPS * np.asarray(dt_sv_s) + np.asarray(delay_m)
+    )
     k = OMEGA_E_RADPS / C_MPS
     d_sagnac = np.stack([-sv[..., 1] * k, sv[..., 0] * k, np.zeros_like(sv[..., 0])], axis=-1)
     return np.asarray(r, dtype=np.float64), u - d_sagnac
@@ -88,7 +90,10 @@ def range_rate_residual(
     u = d / np.sqrt(np.sum(d * d, axis=-1))[..., None]
     k = OMEGA_E_RADPS / C_MPS
     rate = np.sum(u * (vsv - vrx), axis=-1) + k * (
-        vsv[..., 1] * rx[..., 0] + sv[..., 1] * vrx[..., 0] - vsv[..., 0] * rx[..., 1] - sv[..., 0] * vrx[..., 1]
+        vsv[..., 1] * rx[..., 0]
+        + sv[..., 1] * vrx[..., 0]
+        - vsv[..., 0] * rx[..., 1]
+        - sv[..., 0] * vrx[..., 1]
     )
     r = np.asarray(rr_mps) - (rate + np.asarray(d_rx_mps) - C_MPS * np.asarray(ddt_sv_sps))
     j_v = u + np.stack([-sv[..., 1] * k, sv[..., 0] * k, np.zeros_like(sv[..., 0])], axis=-1)

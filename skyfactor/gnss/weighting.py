@@ -55,7 +55,10 @@ class WeightingContext:
 class WeightingModel(Protocol):
     """A pseudorange variance model."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The model's name, as ``--weighting`` spells it."""
+        ...
 
     def variance_m2(self, ctx: WeightingContext) -> FloatArray:
         """Variance [m^2] of each pseudorange in ``ctx``."""
@@ -142,7 +145,10 @@ class Cn0ElevationWeighting:
 
 def weighting_from_name(name: str) -> WeightingModel:
     """The built-in weighting model called ``name`` (``rtklib`` or ``cn0-elevation``)."""
-    models: dict[str, WeightingModel] = {"rtklib": RtklibWeighting(), "cn0-elevation": Cn0ElevationWeighting()}
+    models: dict[str, WeightingModel] = {
+        "rtklib": RtklibWeighting(),
+        "cn0-elevation": Cn0ElevationWeighting(),
+    }
     try:
         return models[name]
     except KeyError:

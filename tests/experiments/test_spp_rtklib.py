@@ -64,7 +64,7 @@ def test_spp_matches_rtklib(name: str, tmp_path: Path) -> None:
     ours, ref = read_pos(out), read_pos(folder / "rtklib_spp.pos")
     ka = np.round(ours.week * 604800 + ours.tow_s, 1)
     kb = np.round(ref.week * 604800 + ref.tow_s, 1)
-    common, ia, ib = np.intersect1d(ka, kb, return_indices=True)
+    _, ia, ib = np.intersect1d(ka, kb, return_indices=True)
     d = np.linalg.norm(ours.p_ecef_m[ia] - ref.p_ecef_m[ib], axis=1)
     assert np.median(d) <= 0.05
     assert np.percentile(d, 95) <= 0.5

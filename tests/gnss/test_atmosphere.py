@@ -2,10 +2,17 @@ import math
 
 import numpy as np
 
-from skyfactor.gnss.atmosphere import KLOBUCHAR_DEFAULT, iono_scale_to, klobuchar_l1_delay_m, saastamoinen_delay_m
+from skyfactor.gnss.atmosphere import (
+    KLOBUCHAR_DEFAULT,
+    iono_scale_to,
+    klobuchar_l1_delay_m,
+    saastamoinen_delay_m,
+)
 from skyfactor.gnss.constants import FREQ_B1I_HZ
 
-ALPHA_BETA = np.array([9.3132e-09, 1.4901e-08, -5.9605e-08, -1.1921e-07, 8.8064e04, 4.9152e04, -1.3107e05, -3.2768e05])
+ALPHA_BETA = np.array(
+    [9.3132e-09, 1.4901e-08, -5.9605e-08, -1.1921e-07, 8.8064e04, 4.9152e04, -1.3107e05, -3.2768e05]
+)
 
 
 def klobuchar_reference(ion, lat, lon, el, az, tow):
@@ -27,9 +34,14 @@ def klobuchar_reference(ion, lat, lon, el, az, tow):
 
 def test_klobuchar_matches_icd_algorithm_at_several_geometries():
     lat, lon = math.radians(22.30), math.radians(114.18)
-    for el_deg, az_deg, tow in [(40.2, 322.1, 45874.0), (15.0, 90.0, 20000.0), (80.0, 200.0, 86400.0 * 3 + 50000)]:
-        got = klobuchar_l1_delay_m(ALPHA_BETA, lat, lon, np.array([math.radians(el_deg)]),
-                                   np.array([math.radians(az_deg)]), tow)[0]
+    for el_deg, az_deg, tow in [
+        (40.2, 322.1, 45874.0),
+        (15.0, 90.0, 20000.0),
+        (80.0, 200.0, 86400.0 * 3 + 50000),
+    ]:
+        got = klobuchar_l1_delay_m(
+            ALPHA_BETA, lat, lon, np.array([math.radians(el_deg)]), np.array([math.radians(az_deg)]), tow
+        )[0]
         want = klobuchar_reference(ALPHA_BETA, lat, lon, math.radians(el_deg), math.radians(az_deg), tow)
         assert abs(got - want) < 1e-9
 

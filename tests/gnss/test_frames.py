@@ -10,7 +10,9 @@ def test_llh_ecef_reference_values():
     np.testing.assert_allclose(llh_to_ecef([np.pi / 2, 0.0, 0.0]), [0.0, 0.0, 6356752.314245], atol=1e-5)
 
 
-@pytest.mark.parametrize("lat_deg,lon_deg,h_m", [(22.3, 114.18, 10.0), (-33.9, 151.2, 2000.0), (89.9, -45, -50.0)])
+@pytest.mark.parametrize(
+    "lat_deg,lon_deg,h_m", [(22.3, 114.18, 10.0), (-33.9, 151.2, 2000.0), (89.9, -45, -50.0)]
+)
 def test_llh_round_trip(lat_deg, lon_deg, h_m):
     llh = np.array([np.deg2rad(lat_deg), np.deg2rad(lon_deg), h_m])
     back = ecef_to_llh(llh_to_ecef(llh))

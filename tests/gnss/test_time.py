@@ -2,7 +2,15 @@ import datetime as dt
 
 import numpy as np
 
-from skyfactor.gnss.time import datetime_to_gps, gps_leap_seconds, gps_to_datetime, gps_to_unix, gpst_to_bdt, time_diff_s, unix_to_gps
+from skyfactor.gnss.time import (
+    datetime_to_gps,
+    gps_leap_seconds,
+    gps_to_datetime,
+    gps_to_unix,
+    gpst_to_bdt,
+    time_diff_s,
+    unix_to_gps,
+)
 
 
 def test_known_gps_weeks():
@@ -15,7 +23,7 @@ def test_known_gps_weeks():
 def test_leap_seconds_and_unix_round_trip():
     assert gps_leap_seconds(dt.datetime(2019, 7, 12)) == 18
     assert gps_leap_seconds(dt.datetime(2016, 12, 31, 23, 59, 59)) == 17
-    unix = dt.datetime(2019, 7, 12, 3, 0, 0, tzinfo=dt.timezone.utc).timestamp()
+    unix = dt.datetime(2019, 7, 12, 3, 0, 0, tzinfo=dt.UTC).timestamp()
     week, tow = unix_to_gps(unix)
     assert int(week[0]) == 2061 and abs(tow[0] - (5 * 86400 + 3 * 3600 + 18)) < 1e-6
     assert abs(gps_to_unix(week, tow)[0] - unix) < 1e-6

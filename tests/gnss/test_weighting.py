@@ -15,8 +15,11 @@ def ctx(el_deg, cn0, system="G", iono=0.0, var_eph=0.0):
     el = np.deg2rad(np.atleast_1d(np.asarray(el_deg, dtype=float)))
     n = el.size
     return WeightingContext(
-        el_rad=el, cn0_dbhz=np.full(n, cn0, dtype=float), system=np.full(n, system),
-        iono_m=np.full(n, iono), var_eph_m2=np.full(n, var_eph),
+        el_rad=el,
+        cn0_dbhz=np.full(n, cn0, dtype=float),
+        system=np.full(n, system),
+        iono_m=np.full(n, iono),
+        var_eph_m2=np.full(n, var_eph),
     )
 
 
@@ -64,5 +67,7 @@ def test_user_model_satisfies_protocol_and_names_resolve():
 
     assert isinstance(Flat(), WeightingModel)
     assert weighting_from_name("rtklib").name == "rtklib"
-    with pytest.raises(ConfigError, match="unknown weighting model 'foo'; choose one of rtklib, cn0-elevation"):
+    with pytest.raises(
+        ConfigError, match="unknown weighting model 'foo'; choose one of rtklib, cn0-elevation"
+    ):
         weighting_from_name("foo")
