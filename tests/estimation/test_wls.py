@@ -7,7 +7,6 @@ import pytest
 
 from skyfactor.estimation.solution import EpochStatus
 from skyfactor.estimation.wls import WlsSettings, chi2_threshold, dops_from_el_az, solve_wls
-from skyfactor.gnss.constants import C_MPS
 from skyfactor.gnss.epoch import MeasurementTable
 from skyfactor.gnss.frames import enu_to_ecef, llh_to_ecef
 from skyfactor.gnss.measurement import geometric_range_m, pseudorange_residual
