@@ -258,17 +258,21 @@ def build_measurements(
     for wk in np.unique(rec_week[candidates]):
         rows = np.flatnonzero(candidates & (rec_week == wk))
         t_tx = t_rx[rows] - pr[rows] / C_MPS
-        dt_poly = satellite_clock(nav, sat[rows], int(wk), t_tx)
+        # Ephemerides are selected at the reception time, as RTKLIB does (the record cannot flip within the
+        # ~0.07 s flight time at a selection boundary).
+        t_sel = t_rx[rows]
+        dt_poly = satellite_clock(nav, sat[rows], int(wk), t_tx, t_sel_tow_s=t_sel)
         t_tx = t_tx - np.nan_to_num(dt_poly, nan=0.0)
-        st = satellite_states(nav, sat[rows], int(wk), t_tx, code=code[rows])
+        st = satellite_states(nav, sat[rows], int(wk), t_tx, code=code[rows], t_sel_tow_s=t_sel)
         p_sv[rows] = st.p_sv_ecef_m
         v_sv[rows] = st.v_sv_ecef_mps
         dts[rows] = st.dt_sv_s
         ddts[rows] = st.ddt_sv_sps
+        no_tgd = st.ok & ~np.isfinite(st.tgd_s)
         tgd[rows] = np.nan_to_num(st.tgd_s, nan=0.0)
         var_eph[rows] = st.var_eph_m2
-        ok[rows] = st.ok
-        reason[rows] = np.where(st.ok, "", st.reason)
+        ok[rows] = st.ok & ~no_tgd
+        reason[rows] = np.where(no_tgd, "no_group_delay", np.where(st.ok, "", st.reason))
     return MeasurementTable(
         week=obs.week.astype(np.int64),
         tow_s=obs.tow_s.astype(np.float64),
