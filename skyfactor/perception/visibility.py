@@ -257,7 +257,7 @@ def classify_satellites(
     az_rad: npt.ArrayLike,
     heading_rad: float,
     *,
-    mount: CameraMount = CameraMount(),  # noqa: B008 - frozen dataclass, immutable
+    mount: CameraMount = CameraMount(),
     settings: VisibilitySettings = VisibilitySettings(),
     method: VisibilityMethod | str = VisibilityMethod.DEFAULT,
 ) -> VisibilityCall:
