@@ -19,6 +19,7 @@ __all__ = [
     "candidate_delay_spread_m",
     "clock_key",
     "nlos_pseudorange_factor",
+    "nlos_variance_m2",
     "position_key",
     "pseudorange_factor",
 ]

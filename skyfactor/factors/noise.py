@@ -1,0 +1,115 @@
+"""Noise of corrected-NLOS pseudoranges: one inflation function, from the camera's doubt and the reflectors.
+
+A pseudorange the camera calls NLOS is corrected by the reflection delay ``d`` that the LiDAR's reflector gives.
+Its error has three sources, and the variance is their sum::
+
+    sigma^2 = sigma_wls^2 + sigma_reflector^2 + sigma_class^2
+
+- ``sigma_wls^2``: the ordinary pseudorange variance (the weighting model of WLS);
+- ``sigma_reflector^2 = sigma_corr^2 + s_d^2``: the correction's own error (LiDAR range and facade model,
+  ``sigma_corr``) plus the spread ``s_d`` of the delays of the reflector candidates (zero for one unambiguous
+  reflector);
+- ``sigma_class^2 = ((1 - c) / c) (sigma_wls^2 + sigma_reflector^2 + d^2)``: the doubt about the classification,
+  from the camera's confidence ``c`` in (0, 1].
+
+Where ``sigma_class`` comes from (a mixture read as a tempered likelihood): with probability ``c`` the call is
+right and the corrected measurement has variance ``v = sigma_wls^2 + sigma_reflector^2``; with probability
+``1 - c`` the signal was direct and subtracting ``d`` adds an error of the size of the delay itself, so the
+mean squared error is ``v + (1 - c) d^2``. A measurement trusted with confidence ``c`` should count as ``c``
+of a full measurement (the likelihood raised to the power ``c``), which divides the information by ``c``:
+``sigma^2 = (v + (1 - c) d^2) / c``. Its limits: ``c = 1`` gives ``v`` (nothing beyond the correction's own
+error); ``c -> 0`` gives ``sigma -> inf`` (an unusable measurement). Below ``min_confidence`` the measurement is
+given ``c = min_confidence``, i.e. ``1 / min_confidence`` times its variance at least.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import ConfigError
+
+__all__ = ["NlosNoise", "NlosNoiseSettings", "candidate_delay_spread_m", "nlos_variance_m2"]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class NlosNoiseSettings:
+    """Settings of the corrected-NLOS noise inflation (see the module docstring for the formula)."""
+
+    sigma_correction_m: float = 1.0
+    """``sigma_corr``: standard deviation of a reflection-delay correction from one known reflector [m]."""
+    min_confidence: float = 1e-3
+    """Confidences below this are clamped to it (the variance grows by ``1 / min_confidence`` at most)."""
+
+    def __post_init__(self) -> None:
+        if not self.sigma_correction_m >= 0.0:
+            raise ConfigError(f"sigma_correction_m must be >= 0 m, got {self.sigma_correction_m}")
+        if not 0.0 < self.min_confidence <= 1.0:
+            raise ConfigError(f"min_confidence must be in (0, 1], got {self.min_confidence}")
+
+
+@dataclass(frozen=True)
+class NlosNoise:
+    """The variance of N corrected-NLOS pseudoranges and its parts [m^2], arrays of shape (N,)."""
+
+    var_m2: FloatArray
+    """Total: ``var_wls + var_class + var_reflector``."""
+    var_wls_m2: FloatArray
+    """The ordinary pseudorange variance."""
+    var_class_m2: FloatArray
+    """Classification doubt ``((1 - c) / c) (var_wls + var_reflector + d^2)``."""
+    var_reflector_m2: FloatArray
+    """Correction error ``sigma_corr^2 + s_d^2``."""
+
+
+def candidate_delay_spread_m(delays_m: npt.ArrayLike, weights: npt.ArrayLike | None = None) -> float:
+    """Spread ``s_d`` [m] of one satellite's reflector-candidate delays: their (weighted) standard deviation.
+
+    One candidate (or none) has no spread. ``weights`` (same length, >= 0) e.g. the candidates' likelihoods.
+    """
+    d = np.asarray(delays_m, dtype=np.float64).ravel()
+    if d.size <= 1:
+        return 0.0
+    w = np.ones_like(d) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
+    if w.shape != d.shape or np.any(w < 0.0) or not np.sum(w) > 0.0:
+        raise ConfigError(
+            f"candidate weights must be {d.size} non-negative numbers with a positive sum, got {w.tolist()}"
+        )
+    mean = np.sum(w * d) / np.sum(w)
+    return float(np.sqrt(np.sum(w * (d - mean) ** 2) / np.sum(w)))
+
+
+def nlos_variance_m2(
+    var_wls_m2: npt.ArrayLike,
+    delay_m: npt.ArrayLike,
+    confidence: npt.ArrayLike,
+    delay_spread_m: npt.ArrayLike = 0.0,
+    settings: NlosNoiseSettings = NlosNoiseSettings(),
+) -> NlosNoise:
+    """Variance of corrected-NLOS pseudoranges, ``sigma^2 = sigma_wls^2 + sigma_class^2 + sigma_reflector^2``.
+
+    ``var_wls_m2`` the ordinary variance [m^2]; ``delay_m`` the reflection delay subtracted [m]; ``confidence``
+    the camera's confidence in the NLOS call, in [0, 1]; ``delay_spread_m`` the spread of the reflector
+    candidates' delays (:func:`candidate_delay_spread_m`) [m]. Arrays broadcast. See the module docstring.
+    """
+    c = np.asarray(confidence, dtype=np.float64)
+    if np.any(~np.isfinite(c)) or np.any((c < 0.0) | (c > 1.0)):
+        raise ConfigError(f"NLOS confidence must be in [0, 1], got {np.atleast_1d(c)[:5].tolist()}")
+    var_wls, d, spread, c = np.broadcast_arrays(
+        np.asarray(var_wls_m2, dtype=np.float64),
+        np.asarray(delay_m, dtype=np.float64),
+        np.asarray(delay_spread_m, dtype=np.float64),
+        np.maximum(c, settings.min_confidence),
+    )
+    var_refl = settings.sigma_correction_m**2 + spread**2
+    var_class = (1.0 - c) / c * (var_wls + var_refl + d**2)
+    return NlosNoise(
+        var_m2=np.asarray(var_wls + var_class + var_refl),
+        var_wls_m2=np.asarray(var_wls, dtype=np.float64),
+        var_class_m2=np.asarray(var_class),
+        var_reflector_m2=np.asarray(var_refl),
+    )

@@ -1,0 +1,114 @@
+"""The per-epoch graph reproduces WLS; robust kernels resist a planted outlier."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skyfactor.errors import ConfigError
+from skyfactor.estimation.graph import GraphOptimizer, GraphSettings, RobustKernel, solve_graph
+from skyfactor.estimation.raim import _replicate_epochs
+from skyfactor.estimation.solution import Solution
+from skyfactor.estimation.wls import WlsSettings, solve_wls
+from skyfactor.gnss.weighting import weighting_from_name
+from tests.synthetic_gnss import IONO_GPS, make_table
+
+SHARED = Path(os.environ.get("SKYFACTOR_SHARED_DATA", Path(__file__).parents[2] / ".." / "shared" / "data"))
+HK = (SHARED / "real" / "hk_tst_20190428_ublox_kinematic").resolve()
+
+
+def assert_same_solution(a: Solution, b: Solution, pos_m: float = 1e-6, cov_rel: float = 1e-9) -> None:
+    np.testing.assert_array_equal(a.status, b.status)
+    ok = a.ok
+    assert ok.any()
+    np.testing.assert_array_equal(a.n_sats, b.n_sats)
+    d = np.linalg.norm(a.p_ecef_m[ok] - b.p_ecef_m[ok], axis=1)
+    assert d.max() < pos_m, f"position differs by {d.max():.3g} m"
+    scale = np.abs(a.cov_ecef_m2[ok]).max(axis=(1, 2))
+    rel = np.abs(a.cov_ecef_m2[ok] - b.cov_ecef_m2[ok]).max(axis=(1, 2)) / scale
+    assert rel.max() < cov_rel, f"covariance differs by {rel.max():.3g} (relative)"
+    np.testing.assert_array_equal(np.isnan(a.clock_m), np.isnan(b.clock_m))
+
+
+@pytest.mark.parametrize("weighting", ["rtklib", "cn0-elevation"])
+def test_graph_equals_wls_on_synthetic_epochs(weighting: str) -> None:
+    syn = make_table(n_epochs=6, seed=3)
+    ws = WlsSettings(weighting=weighting_from_name(weighting))
+    wls = solve_wls(syn.table, IONO_GPS, ws)
+    fg = solve_graph(syn.table, IONO_GPS, GraphSettings(wls=ws))
+    assert fg.estimator == "fg"
+    assert_same_solution(wls, fg)
+    assert np.all(np.linalg.norm(fg.p_ecef_m - syn.p_true_ecef_m, axis=1) < 10.0)
+
+
+def test_levenberg_marquardt_and_strict_warm_start_reach_the_same_point() -> None:
+    syn = make_table(n_epochs=4, seed=5)
+    wls = solve_wls(syn.table, IONO_GPS)
+    lm = solve_graph(syn.table, IONO_GPS, GraphSettings(optimizer=GraphOptimizer.LEVENBERG_MARQUARDT))
+    strict = solve_graph(syn.table, IONO_GPS, GraphSettings(batch_epochs=1, extrapolate_s=0.0))
+    # LM accepts a step only if the cost decreases, which round-off hides within ~1e-5 m of the optimum.
+    assert_same_solution(wls, lm, pos_m=1e-4, cov_rel=1e-7)
+    assert_same_solution(wls, strict)
+
+
+def test_absent_constellation_has_no_clock_and_too_few_satellites_is_reported() -> None:
+    syn = make_table(n_epochs=3, seed=2)
+    t = syn.table
+    # Epoch 1: no Galileo; epoch 2: only 4 satellites of two systems (5 unknowns).
+    drop = np.zeros(t.sat.size, dtype=bool)
+    drop[(t.epoch_index == 1) & (t.system == "E")] = True
+    e2 = np.flatnonzero(t.epoch_index == 2)
+    drop[e2[2:8]] = True
+    wls = solve_wls(t, IONO_GPS, exclude=drop)
+    fg = solve_graph(t, IONO_GPS, exclude=drop)
+    assert list(fg.status) == ["ok", "ok", "too_few_sats"]
+    assert np.isnan(fg.clock_m[1, 2]) and np.isfinite(fg.clock_m[1, :2]).all()
+    assert "4 satellites for 5 unknowns" in fg.reason[2]
+    assert_same_solution(wls, fg)
+
+
+@pytest.mark.parametrize(
+    "kernel", [RobustKernel.HUBER, RobustKernel.CAUCHY, RobustKernel.DCS, RobustKernel.GEMAN_MCCLURE]
+)
+def test_robust_kernels_resist_a_planted_outlier(kernel: RobustKernel) -> None:
+    clean = make_table(n_epochs=3, seed=11, noise_m=0.3)
+    biased = make_table(n_epochs=3, seed=11, noise_m=0.3, bias_m={(1, 0): 50.0, (2, 0): 50.0})
+    settings = GraphSettings(kernel=kernel)
+    shift_wls = np.linalg.norm(
+        solve_wls(biased.table, IONO_GPS).p_ecef_m - solve_wls(clean.table, IONO_GPS).p_ecef_m, axis=1
+    )
+    rob_b = solve_graph(biased.table, IONO_GPS, settings)
+    rob_c = solve_graph(clean.table, IONO_GPS, settings)
+    assert rob_b.estimator == settings.estimator_name
+    assert rob_b.ok.all() and rob_c.ok.all()
+    shift_rob = np.linalg.norm(rob_b.p_ecef_m - rob_c.p_ecef_m, axis=1)
+    assert shift_wls[1] > 5.0  # the bias matters to WLS
+    assert np.all(shift_rob[1:] < 0.25 * shift_wls[1:]), (shift_rob, shift_wls)
+
+
+def test_settings_are_checked() -> None:
+    with pytest.raises(ConfigError, match="kernel_param must be > 0"):
+        GraphSettings(kernel=RobustKernel.HUBER, kernel_param=-1.0)
+    with pytest.raises(ConfigError, match="batch_epochs and max_iter must be >= 1"):
+        GraphSettings(batch_epochs=0)
+    assert GraphSettings(kernel=RobustKernel.DCS).estimator_name == "fg-dcs"
+
+
+@pytest.mark.skipif(not HK.is_dir(), reason=f"shared Hong Kong 2019 recording not found at {HK}")
+@pytest.mark.parametrize("weighting", ["rtklib", "cn0-elevation"])
+def test_graph_equals_wls_on_hong_kong_slice(weighting: str) -> None:
+    from skyfactor.experiments.spp import load_rinex
+
+    _, nav, table = load_rinex(
+        HK / "COM3_190428_124409.obs", [HK / "hksc1180.19n", HK / "hksc1180.19b"], ("G", "C", "E")
+    )
+    sub, _ = _replicate_epochs(table, np.r_[0:200, 600:800])
+    ws = replace(WlsSettings(), weighting=weighting_from_name(weighting))
+    wls = solve_wls(sub, nav.iono_gps, ws, iono_bds=nav.iono_bds)
+    fg = solve_graph(sub, nav.iono_gps, GraphSettings(wls=ws), iono_bds=nav.iono_bds)
+    assert wls.ok.sum() > 350
+    assert_same_solution(wls, fg)
