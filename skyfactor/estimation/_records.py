@@ -101,6 +101,8 @@ def evaluate_records(
     m = p_sv_ecef_m.shape[0]
     if llh_rx is not None:
         llh = llh_rx
+    elif m and np.all(p_rx_ecef_m == p_rx_ecef_m[0]):
+        llh = np.broadcast_to(ecef_to_llh(p_rx_ecef_m[0]), (m, 3))  # one epoch: one conversion
     else:
         llh = ecef_to_llh(p_rx_ecef_m) if m else np.zeros((0, 3))
     lat, lon, h = llh[:, 0], llh[:, 1], llh[:, 2]

@@ -48,7 +48,11 @@ def ecef_to_llh(p_ecef_m: npt.ArrayLike) -> FloatArray:
         rr = np.sqrt(r2 + zk * zk)
         sinp = np.divide(zk, rr, out=np.zeros_like(rr), where=rr > 0.0)
         v = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * sinp * sinp)
-        zk = z + v * WGS84_E2 * sinp
+        z_next = z + v * WGS84_E2 * sinp
+        done = bool(np.all(np.abs(z_next - zk) < 1e-6))  # 1 um in z: latitude converged to < 1e-13 rad
+        zk = z_next
+        if done:
+            break
     lat = np.where(r2 > 1e-12, np.arctan(zk / np.sqrt(np.maximum(r2, 1e-300))), np.sign(z) * np.pi / 2.0)
     lon = np.where(r2 > 1e-12, np.arctan2(y, x), 0.0)
     h = np.sqrt(r2 + zk * zk) - v
