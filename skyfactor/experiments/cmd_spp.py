@@ -31,7 +31,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="rtklib",
         help="measurement variance model",
     )
-    p.add_argument("--estimator", choices=("wls", "graph"), default="wls", help="estimator (default: wls)")
+    p.add_argument(
+        "--estimator", choices=("wls", "graph", "window"), default="wls", help="estimator (default: wls)"
+    )
     p.add_argument("--iono", choices=("klobuchar-gps", "klobuchar-own", "off"), default="klobuchar-gps")
     p.add_argument("--tropo", choices=("saastamoinen", "off"), default="saastamoinen")
     p.add_argument(

@@ -18,7 +18,7 @@ from ..gnss.rinex_obs import ObsData, read_obs
 
 __all__ = ["ESTIMATORS", "SppResult", "load_rinex", "run_spp"]
 
-ESTIMATORS = ("wls", "graph")
+ESTIMATORS = ("wls", "graph", "window")
 """Estimators ``skyfactor spp --estimator`` accepts."""
 
 
@@ -52,7 +52,11 @@ def run_spp(
     estimator: str = "wls",
     max_prn: dict[str, int] | None = None,
 ) -> SppResult:
-    """Solve every epoch of a RINEX observation file with ``estimator`` (``wls`` or ``graph``)."""
+    """Solve every epoch of a RINEX observation file with ``estimator`` (``wls``, ``graph`` or ``window``).
+
+    ``window`` is the sliding-window smoother with its own defaults (robust kernel, Doppler, motion model); the
+    WLS settings given here (systems, masks, weighting) are passed on to it.
+    """
     if estimator not in ESTIMATORS:
         raise ConfigError(f"unknown estimator {estimator!r}; choose one of {', '.join(ESTIMATORS)}")
     t0 = time.perf_counter()
@@ -63,10 +67,14 @@ def run_spp(
     t2 = time.perf_counter()
     if estimator == "wls":
         sol = solve_wls(table, nav.iono_gps, settings, iono_bds=nav.iono_bds)
-    else:
+    elif estimator == "graph":
         from ..estimation.graph import GraphSettings, solve_graph
 
         sol = solve_graph(table, nav.iono_gps, GraphSettings(wls=settings), iono_bds=nav.iono_bds)
+    else:
+        from ..estimation.window import WindowSettings, solve_window
+
+        sol = solve_window(table, nav.iono_gps, WindowSettings(wls=settings), iono_bds=nav.iono_bds)
     t3 = time.perf_counter()
     timing = {"load": t1 - t0, "measurements": t2 - t1, "solve": t3 - t2}
     return SppResult(solution=sol, table=table, obs=obs, nav=nav, settings=settings, timing_s=timing)
