@@ -1,0 +1,273 @@
+"""dataset.toml loader, truth readers, time matching across the leap seconds, and the sensor-bag reader."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skyfactor.errors import InputFileError
+from skyfactor.experiments.dataset import (
+    FrameStatus,
+    SensorBag,
+    TruthFormat,
+    abs_gps_s,
+    heading_from_quaternion,
+    load_dataset,
+    match_nearest,
+    read_signal_truth,
+    read_truth,
+    ros_stamp_to_gps_s,
+)
+from skyfactor.gnss.frames import ecef_to_llh, llh_to_ecef
+from skyfactor.gnss.time import gps_to_unix
+
+from ..conftest import REPO, real_data
+from .bagtools import CORRUPT, HK, sky_jpeg, wall_points, write_bag
+
+
+def _hk_toml(tmp_path: Path, extra: str = "") -> Path:
+    d = real_data(HK)
+    p = tmp_path / "dataset.toml"
+    p.write_text(
+        f"""[dataset]
+name = "hk"
+obs = "{d / "COM3_190428_124409.obs"}"
+nav = ["{d / "hksc1180.19n"}", "{d / "hksc1180.19b"}"]
+systems = ["G", "C"]
+
+[truth]
+format = "week_tow_llh_csv"
+path = "{d / "groundTruth_TST.csv"}"
+{extra}"""
+    )
+    return p
+
+
+def _minimal(tmp_path: Path, body: str) -> Path:
+    (tmp_path / "a.obs").write_text("x")
+    (tmp_path / "a.nav").write_text("x")
+    p = tmp_path / "dataset.toml"
+    p.write_text('[dataset]\nobs = "a.obs"\nnav = "a.nav"\n' + body)
+    return p
+
+
+# ------------------------------------------------------------------------------------------------ loader
+def test_hk_dataset_loads_with_truth(tmp_path: Path) -> None:
+    cfg = load_dataset(_hk_toml(tmp_path))
+    assert cfg.name == "hk" and cfg.systems == ("G", "C") and len(cfg.nav) == 2
+    assert cfg.truth is not None and cfg.truth.format is TruthFormat.WEEK_TOW_LLH_CSV
+    assert cfg.sensors is None and cfg.camera is None
+    truth = read_truth(cfg.truth)
+    assert truth.p_ecef_m.shape == (485, 3)
+    assert truth.tow_s[0] == 46701.0 and truth.tow_s[-1] == 47185.0
+    llh = ecef_to_llh(truth.p_ecef_m[0])
+    assert math.degrees(llh[0]) == pytest.approx(22.30115538, abs=1e-9)
+    assert llh[2] == pytest.approx(6.59589290, abs=1e-6)
+
+
+def test_example_file_resolves_relative_to_itself() -> None:
+    real_data(HK)
+    cfg = load_dataset(REPO / "examples" / "hk_tst_20190428.toml")
+    assert cfg.obs.name == "COM3_190428_124409.obs" and cfg.obs.is_file()
+    assert cfg.truth is not None and cfg.truth.path is not None and cfg.truth.path.is_file()
+
+
+def test_missing_obs_names_file_line_and_key(tmp_path: Path) -> None:
+    p = tmp_path / "dataset.toml"
+    p.write_text('[dataset]\nname = "x"\nobs = "nope.obs"\nnav = "nope.nav"\n')
+    with pytest.raises(
+        InputFileError, match=r"dataset\.toml:3: \[dataset\] obs: file not found: .*nope\.obs"
+    ):
+        load_dataset(p)
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ('[truth]\nformat = "gpx"\n', r"\[truth\] format: unknown format 'gpx'"),
+        ('[truth]\nformat = "static_llh"\nllh = [1, 2]\n', r"\[truth\] llh: must be a list of 3 numbers"),
+        ("[truth]\nfomat = 1\n", r"dataset\.toml:5: \[truth\] fomat: unknown key"),
+        ("[sensor]\nbag = 'x'\n", r"unknown table \[sensor\]"),
+        ('[camera]\nmodel = "pinhole"\nwidth = 10\n', r"\[camera\] model: unknown model 'pinhole'"),
+        ('[camera]\nmodel = "paper"\nwidth = 64\nheight = 64\n', r"\[camera\] f_px: missing"),
+        ('[camera]\nmodel = "paper"\nwidth = 64\nf_px = 9\nxi = 1\n', r"\[camera\] xi: not a parameter"),
+        ('[imu]\nforward_axis = "z"\n', r"\[imu\] forward_axis: must be 'x' or 'y'"),
+        (
+            "[sensors]\nbag = 'b.bag'\n[sensors.topics]\nlidar = '/x'\n",
+            r"\[sensors\.topics\] lidar: unknown key",
+        ),
+    ],
+)
+def test_config_errors_name_the_key(tmp_path: Path, body: str, message: str) -> None:
+    with pytest.raises(InputFileError, match=message):
+        load_dataset(_minimal(tmp_path, body))
+
+
+def test_simulator_style_tables(tmp_path: Path) -> None:
+    body = """[sensors]
+bag = "missing.bag"
+format = "ros1"
+[sensors.topics]
+image = "/cam"
+[sensors.frames]
+image = "camera"
+[camera]
+model = "paper"
+width = 512
+height = 512
+f_px = 145.75
+max_theta_rad = 1.5707963267948966
+mirrored = true
+rotation_deg = 10.0
+rate_hz = 1.0
+[extrinsics]
+gnss_antenna_m = [0.0, 0.0, 1.9]
+lidar_m = [0.0, 0.0, 2.05]
+lidar_yaw_deg = 90.0
+"""
+    cfg = load_dataset(_minimal(tmp_path, body))
+    assert cfg.sensors is not None and cfg.sensors.bag == (tmp_path / "missing.bag").resolve()
+    assert cfg.topics.image == "/cam" and cfg.topics.points == "/velodyne_points"
+    assert cfg.camera is not None
+    assert (cfg.camera.model.width, cfg.camera.model.f_px, cfg.camera.model.cx) == (512, 145.75, 255.5)
+    assert cfg.camera.mount.rotation_rad == pytest.approx(math.radians(10.0))
+    assert cfg.antenna_body_m == (0.0, 0.0, 1.9)
+    t = cfg.lidar.matrix
+    # LiDAR yawed 90 deg: its x axis is the body's forward (y) axis; origin 2.05 m up
+    np.testing.assert_allclose(t[:3, :3] @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(t[:3, 3], [0.0, 0.0, 2.05])
+
+
+# ------------------------------------------------------------------------------------------------ truth
+def test_static_truth_matches_every_epoch(tmp_path: Path) -> None:
+    cfg = load_dataset(_minimal(tmp_path, '[truth]\nformat = "static_llh"\nllh = [35.0, 137.0, 50.0]\n'))
+    assert cfg.truth is not None
+    truth = read_truth(cfg.truth)
+    p, has = truth.at_epochs([2300, 2300], [10.0, 20.0])
+    assert has.all()
+    np.testing.assert_allclose(p[1], llh_to_ecef(np.array([math.radians(35.0), math.radians(137.0), 50.0])))
+    cfg2 = load_dataset(_minimal(tmp_path, '[truth]\nformat = "static_ecef"\nxyz = [1.0, 2.0, 3.0]\n'))
+    assert cfg2.truth is not None
+    np.testing.assert_array_equal(read_truth(cfg2.truth).at_epochs([1], [0.0])[0], [[1.0, 2.0, 3.0]])
+
+
+def test_skyfactor_truth_and_signals(tmp_path: Path) -> None:
+    (tmp_path / "truth").mkdir()
+    (tmp_path / "truth" / "trajectory.csv").write_text(
+        "week,tow,lat_deg,lon_deg,h_m,ve_mps,vn_mps,vu_mps,heading_deg\n"
+        "2060,100.0,22.3,114.17,5.0,0,1,0,15.0\n2060,101.0,22.30001,114.17,5.0,0,1,0,15.5\n"
+    )
+    (tmp_path / "truth" / "signals.csv").write_text(
+        "week,tow,sat,class,extra_delay_m,cn0_dbhz,el_deg,az_deg,reflector\n"
+        "2060,100.0,G01,los,0.0,45,60,10,\n2060,100.0,G02,nlos,12.5,30,40,200,B1F2\n"
+        "2060,101.0,G02,blocked,,0,40,200,\n"
+    )
+    cfg = load_dataset(_minimal(tmp_path, '[truth]\nformat = "skyfactor"\npath = "truth/trajectory.csv"\n'))
+    assert cfg.truth is not None and cfg.truth.signals == tmp_path / "truth" / "signals.csv"
+    truth = read_truth(cfg.truth)
+    assert truth.heading_deg is not None and truth.heading_deg[1] == 15.5
+    # receiver epochs stamped x.997 s match the truth at x.000 s
+    p, has = truth.at_epochs([2060, 2060, 2060], [99.997, 100.997, 102.5])
+    np.testing.assert_array_equal(has, [True, True, False])
+    np.testing.assert_array_equal(p[1], truth.p_ecef_m[1])
+    sig = read_signal_truth(cfg.truth.signals)
+    cls, delay = sig.for_records(
+        [2060, 2060], [99.997, 100.997], np.array([0, 0, 1, 1]), np.array(["G01", "G02", "G02", "G03"]), 0.1
+    )
+    assert cls.tolist() == ["los", "nlos", "blocked", ""]
+    np.testing.assert_array_equal(delay[:2], [0.0, 12.5])
+    assert np.isnan(delay[3])
+
+
+def test_bad_truth_row_names_the_line(tmp_path: Path) -> None:
+    (tmp_path / "gt.csv").write_text("2051,46701,22.3,114.1,6.5\n2051,46702,22.3,oops,6.5\n")
+    cfg = load_dataset(_minimal(tmp_path, '[truth]\nformat = "week_tow_llh_csv"\npath = "gt.csv"\n'))
+    assert cfg.truth is not None
+    with pytest.raises(InputFileError, match=r"gt\.csv:2: not a number"):
+        read_truth(cfg.truth)
+
+
+# ------------------------------------------------------------------------------------------------ time
+def test_match_nearest_within_tolerance() -> None:
+    ref = np.array([10.0, 12.0, 11.0])  # unsorted
+    idx, dt = match_nearest([9.997, 11.4, 11.6, 13.0, 12.2], ref, 0.5)
+    assert idx.tolist() == [0, 2, 1, -1, 1]
+    np.testing.assert_allclose(dt[:3], [0.003, -0.4, 0.4])
+    assert np.isnan(dt[3])
+    assert match_nearest([1.0], [], 1.0)[0].tolist() == [-1]
+
+
+def test_ros_stamps_are_converted_with_the_leap_seconds() -> None:
+    # 2019-04-28 12:58:23 UTC is GPST 12:58:41 (18 leap seconds): week 2051, TOW 0 * 86400 + 46721 s
+    unix = 1556456303.0
+    assert ros_stamp_to_gps_s([unix])[0] == pytest.approx(abs_gps_s(2051, 46721.0))
+    assert gps_to_unix(2051, 46721.0)[0] == pytest.approx(unix)
+
+
+def test_heading_from_quaternion_conventions() -> None:
+    psi = np.array([0.0, 0.5, 2.0, 4.0])
+    yaw = -psi  # skyfactor body (x right, y forward): yaw about up = -heading
+    q = np.stack([np.zeros(4), np.zeros(4), np.sin(yaw / 2), np.cos(yaw / 2)], axis=1)
+    np.testing.assert_allclose(heading_from_quaternion(q, "y"), psi, atol=1e-12)
+    yaw_rep = math.pi / 2 - psi  # REP-103 body (x forward): yaw of x from east
+    q2 = np.stack([np.zeros(4), np.zeros(4), np.sin(yaw_rep / 2), np.cos(yaw_rep / 2)], axis=1)
+    np.testing.assert_allclose(heading_from_quaternion(q2, "x"), psi, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------ sensors
+def _bag_dataset(tmp_path: Path, bag: Path, extra: str = "") -> Path:
+    return _minimal(tmp_path, f'[sensors]\nbag = "{bag.name}"\n{extra}')
+
+
+def test_sensor_bag_matching_across_the_leap_seconds(tmp_path: Path) -> None:
+    week, tow = 2051, np.array([46700.997, 46701.997, 46702.997, 46703.997])
+    unix = gps_to_unix(week, np.round(tow))  # messages at the whole second, UTC stamps
+    jpg = sky_jpeg()
+    write_bag(
+        tmp_path / "s.bag",
+        images=[(unix[0], jpg), (unix[1], CORRUPT), (unix[3], jpg)],  # epoch 2: none
+        scans=[(unix[0], wall_points()), (unix[2], CORRUPT)],
+        imu=[(float(u) + 0.01, 1.0) for u in unix],
+    )
+    cfg = load_dataset(_bag_dataset(tmp_path, tmp_path / "s.bag"))
+    with SensorBag(cfg, np.full(4, week), tow) as bag:
+        ix = bag.index
+        assert [s.value for s in ix.image_status] == ["ok", "ok", "missing", "ok"]
+        np.testing.assert_allclose(ix.image_dt_s[[0, 1, 3]], 0.003, atol=1e-6)
+        np.testing.assert_allclose(ix.heading_rad, 1.0, atol=1e-12)
+        frames = list(bag.frames())
+    assert frames[0].image is not None and frames[0].image.shape == (128, 128, 3)
+    assert frames[0].scan is not None and frames[0].scan.shape == (8000, 4) and frames[0].note == ""
+    assert frames[1].image is None and frames[1].image_status is FrameStatus.CORRUPT
+    assert "truncated JPEG" in frames[1].image_detail
+    assert frames[2].image_status is FrameStatus.MISSING and frames[2].scan_status is FrameStatus.CORRUPT
+    assert frames[2].note.startswith("image=missing; scan=corrupt(")
+    assert frames[3].scan is None and frames[3].scan_status is FrameStatus.MISSING
+
+
+def test_stamps_written_in_gpst_miss_by_the_leap_seconds(tmp_path: Path) -> None:
+    week, tow = 2051, np.array([46701.0, 46702.0])
+    unix_as_gpst = gps_to_unix(week, tow) + 18.0  # a bag stamped with GPST instead of UTC
+    write_bag(tmp_path / "s.bag", images=[(float(u), sky_jpeg()) for u in unix_as_gpst])
+    cfg = load_dataset(_bag_dataset(tmp_path, tmp_path / "s.bag"))
+    with SensorBag(cfg, np.full(2, week), tow) as bag:
+        assert all(s is FrameStatus.MISSING for s in bag.index.image_status)
+    cfg2 = load_dataset(_bag_dataset(tmp_path, tmp_path / "s.bag", "stamp_offset_s = -18.0\n"))
+    with SensorBag(cfg2, np.full(2, week), tow) as bag:
+        assert all(s is FrameStatus.OK for s in bag.index.image_status)
+        assert bag.index.scan_status[0] is FrameStatus.NO_TOPIC
+        assert any("no topic /velodyne_points" in n for n in bag.index.notes)
+
+
+def test_missing_or_corrupt_bag_is_not_fatal(tmp_path: Path) -> None:
+    cfg = load_dataset(_bag_dataset(tmp_path, tmp_path / "none.bag"))
+    with SensorBag(cfg, [2051], [1.0]) as bag:
+        assert bag.index.image_status == (FrameStatus.NO_BAG,) and "bag not found" in bag.index.notes[0]
+        assert bag.frame(0).note == "image=no_bag; scan=no_bag; heading=no_bag"
+    (tmp_path / "bad.bag").write_bytes(b"#ROSBAG V2.0\n" + bytes(range(256)) * 4)
+    cfg = load_dataset(_bag_dataset(tmp_path, tmp_path / "bad.bag"))
+    with SensorBag(cfg, [2051], [1.0]) as bag:
+        assert bag.index.image_status == (FrameStatus.NO_BAG,) and "cannot open the bag" in bag.index.notes[0]
