@@ -6,8 +6,6 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-SHARED ?= ../shared/data/real
-HK     := $(SHARED)/hk_tst_20190428_ublox_kinematic
 OUT    ?= skyfactor-demo
 
 .PHONY: setup demo test lint check bench clean
@@ -22,17 +20,7 @@ $(VENV)/.installed: pyproject.toml
 	@touch $@
 
 demo: setup
-	@if [ -f "$(HK)/COM3_190428_124409.obs" ]; then \
-		mkdir -p $(OUT) && \
-		$(BIN)/skyfactor spp $(HK)/COM3_190428_124409.obs $(HK)/hksc1180.19n $(HK)/hksc1180.19b \
-			-o $(OUT)/hk_tst_20190428.pos --ecef --systems G,C,E --elev-mask-deg 15 --weighting rtklib \
-			--csv $(OUT)/hk_tst_20190428.csv && \
-		echo "wrote $(OUT)/hk_tst_20190428.pos and .csv"; \
-	else \
-		echo "The shared Hong Kong recording is not at $(HK)."; \
-		echo "Run: $(BIN)/skyfactor spp OBS NAV [NAV ...] -o OUT.pos --ecef --csv OUT.csv"; \
-		exit 2; \
-	fi
+	$(BIN)/skyfactor demo --out $(OUT)
 
 test: setup
 	$(BIN)/python -m pytest
