@@ -34,7 +34,7 @@ from ..factors.pseudorange import PseudorangeBlock, clock_key, position_key
 from ..gnss.epoch import MeasurementTable
 from ._records import evaluate_records
 from .solution import EpochStatus, Solution
-from .wls import WlsSettings, _batched_dops, _duplicates, chi2_threshold
+from .wls import WlsSettings, usable_records, validated_solution
 
 __all__ = ["GraphOptimizer", "GraphSettings", "RobustKernel", "solve_graph"]
 
@@ -137,7 +137,7 @@ class GraphSettings:
         return DEFAULT_KERNEL_PARAM.get(self.kernel, 0.0)
 
 
-def _m_estimator(kernel: RobustKernel, k: float) -> Any:
+def m_estimator(kernel: RobustKernel, k: float) -> Any:
     import gtsam
 
     me = gtsam.noiseModel.mEstimator
@@ -176,16 +176,7 @@ def solve_graph(
     n_ep = table.n_epochs
     m = table.sat.shape[0]
     ep = table.epoch_index
-    sys_col = np.full(m, -1, dtype=np.int64)
-    for j, s in enumerate(systems):
-        sys_col[table.system == s] = j
-
-    base_ok = table.sv_ok & (sys_col >= 0) & np.isfinite(table.pr_m)
-    if ws.cn0_mask_dbhz > 0.0:
-        base_ok &= ~(np.isfinite(table.cn0_dbhz) & (table.cn0_dbhz < ws.cn0_mask_dbhz))
-    if exclude is not None:
-        base_ok &= ~exclude
-    base_ok &= ~_duplicates(ep, table.sat)
+    sys_col, base_ok = usable_records(table, ws, exclude)
     pr = table.pr_corr_m.copy()
     if pr_offset_m is not None:
         pr = pr - np.nan_to_num(pr_offset_m, nan=0.0)
@@ -215,7 +206,7 @@ def solve_graph(
     reason[no_meas] = "no usable measurement"
 
     robust = settings.kernel is not RobustKernel.NONE
-    m_est: Any = _m_estimator(settings.kernel, settings.kernel_value) if robust else None
+    m_est: Any = m_estimator(settings.kernel, settings.kernel_value) if robust else None
     key_x = position_key(0)
     key_clk = [clock_key(s, 0) for s in systems]
     key_clk_arr = np.array(key_clk, dtype=np.int64)
@@ -384,7 +375,7 @@ def solve_graph(
                 prev_x, prev_t = last_x, last_t
             last_x, last_t = x_out[c0 + ok_chunk[-1]].copy(), float(t_ep[c0 + ok_chunk[-1]])
 
-    return _validated_solution(
+    return validated_solution(
         estimator or settings.estimator_name,
         table,
         ws,
@@ -401,65 +392,4 @@ def solve_graph(
         el=el_out,
         az=az_out,
         var=var_out,
-    )
-
-
-def _validated_solution(
-    estimator: str,
-    table: MeasurementTable,
-    ws: WlsSettings,
-    *,
-    status: npt.NDArray[np.str_],
-    reason: npt.NDArray[np.str_],
-    x_out: FloatArray,
-    cov: FloatArray,
-    n_used: npt.NDArray[np.int64],
-    present: npt.NDArray[np.bool_],
-    chi2: FloatArray,
-    n_iter: npt.NDArray[np.int64],
-    used: npt.NDArray[np.bool_],
-    res: FloatArray,
-    el: FloatArray,
-    az: FloatArray,
-    var: FloatArray,
-) -> Solution:
-    """GDOP and chi-square checks exactly as ``solve_wls`` does them, then the :class:`Solution`."""
-    n_ep = table.n_epochs
-    ep = table.epoch_index
-    ok = status == EpochStatus.OK.value
-    dops = np.full((n_ep, 4), np.nan)
-    if np.any(used):
-        dops = _batched_dops(el[used], az[used], ep[used], n_ep)
-    dof = n_used - 3 - present.sum(axis=1)
-    thr = chi2_threshold(dof)
-    gdop_bad = ok & ~(dops[:, 0] > 0.0) | ok & (dops[:, 0] > ws.max_gdop)
-    status[gdop_bad] = EpochStatus.GDOP.value
-    for i in np.flatnonzero(gdop_bad):
-        reason[i] = f"GDOP {dops[i, 0]:.1f} > {ws.max_gdop:g}"
-    if ws.chi2_reject:
-        chi_bad = (status == EpochStatus.OK.value) & (dof > 0) & (chi2 > thr)
-        status[chi_bad] = EpochStatus.CHI2.value
-        for i in np.flatnonzero(chi_bad):
-            reason[i] = f"chi-square {chi2[i]:.1f} > {thr[i]:.1f} ({dof[i]} dof)"
-    ok = status == EpochStatus.OK.value
-    return Solution(
-        estimator=estimator,
-        systems=tuple(ws.systems),
-        week=table.week.copy(),
-        tow_s=table.tow_s.copy(),
-        status=status,
-        reason=reason,
-        p_ecef_m=np.where(ok[:, None], x_out[:, :3], np.nan),
-        clock_m=np.where(ok[:, None] & present, x_out[:, 3:], np.nan),
-        cov_ecef_m2=np.where(ok[:, None, None], cov, np.nan),
-        n_sats=np.where(ok, n_used, 0),
-        dops=dops,
-        chi2=chi2,
-        chi2_threshold=thr,
-        n_iter=n_iter,
-        residual_m=res,
-        used=used & ok[ep],
-        el_rad=el,
-        az_rad=az,
-        var_m2=var,
     )

@@ -49,9 +49,9 @@ from ..gnss.epoch import MeasurementTable
 from ..gnss.frames import ecef_to_llh, rot_enu_ecef
 from ..gnss.weighting import Cn0ElevationWeighting
 from ._records import evaluate_records
-from .graph import DEFAULT_KERNEL_PARAM, RobustKernel, _m_estimator
+from .graph import DEFAULT_KERNEL_PARAM, RobustKernel, m_estimator
 from .solution import EpochStatus, Solution
-from .wls import WlsSettings, _batched_dops, _duplicates, chi2_threshold, solve_wls
+from .wls import WlsSettings, batched_dops, chi2_threshold, solve_wls, usable_records
 
 __all__ = [
     "HeadingInput",
@@ -274,9 +274,7 @@ def run_window(
                     f"perception input {name} must have one value per measurement record ({m}), "
                     f"got shape {getattr(perception, name).shape}"
                 )
-    sys_col = np.full(m, -1, dtype=np.int64)
-    for j, s in enumerate(systems):
-        sys_col[table.system == s] = j
+    sys_col, usable = usable_records(table, ws)
 
     # --- Start points and per-record frozen quantities, vectorised over the recording. ---
     wls = solve_wls(table, iono_gps, ws, iono_bds=iono_bds, estimator="wls")
@@ -287,10 +285,7 @@ def run_window(
     p_eval = np.zeros((n_ep, 3))
     p_eval[has_eval] = wls.p_ecef_m[last_ok[has_eval]]
 
-    base_ok = table.sv_ok & (sys_col >= 0) & np.isfinite(table.pr_m) & has_eval[ep]
-    if ws.cn0_mask_dbhz > 0.0:
-        base_ok &= ~(np.isfinite(table.cn0_dbhz) & (table.cn0_dbhz < ws.cn0_mask_dbhz))
-    base_ok &= ~_duplicates(ep, table.sat)
+    base_ok = usable & has_eval[ep]
     pr = table.pr_corr_m.copy()
     p_sv = np.nan_to_num(table.p_sv_ecef_m, nan=0.0)
     dts = np.nan_to_num(table.dt_sv_s, nan=0.0)
@@ -352,7 +347,7 @@ def run_window(
             if settings.kernel_param is not None
             else DEFAULT_KERNEL_PARAM[settings.kernel]
         )
-        pr_kernel = _m_estimator(settings.kernel, k)
+        pr_kernel = m_estimator(settings.kernel, k)
     dop_kernel = None
     if settings.doppler_kernel is not RobustKernel.NONE:
         k = (
@@ -360,7 +355,7 @@ def run_window(
             if settings.doppler_kernel_param is not None
             else DEFAULT_KERNEL_PARAM[settings.doppler_kernel]
         )
-        dop_kernel = _m_estimator(settings.doppler_kernel, k)
+        dop_kernel = m_estimator(settings.doppler_kernel, k)
     q_enu = np.array([settings.q_horizontal_m2ps3, settings.q_horizontal_m2ps3, settings.q_vertical_m2ps3])
     t_abs = table.week.astype(np.float64) * SECONDS_PER_WEEK + table.tow_s
 
@@ -544,7 +539,7 @@ def run_window(
     ok = status == EpochStatus.OK.value
     dops = np.full((n_ep, 4), np.nan)
     if np.any(used):
-        dops = _batched_dops(el[used], az[used], ep[used], n_ep)
+        dops = batched_dops(el[used], az[used], ep[used], n_ep)
     dof = n_sats - 3 - present_out.sum(axis=1)
     sol = Solution(
         estimator="window",

@@ -26,10 +26,14 @@ from .solution import EpochStatus, Solution
 __all__ = [
     "CHI2_TABLE_999",
     "WlsSettings",
+    "batched_dops",
     "chi2_threshold",
     "dops_from_el_az",
+    "duplicate_records",
     "previous_solution_start",
     "solve_wls",
+    "usable_records",
+    "validated_solution",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -105,7 +109,7 @@ def dops_from_el_az(el_rad: FloatArray, az_rad: FloatArray) -> FloatArray:
     return np.sqrt(np.array([d.sum(), d[:3].sum(), d[:2].sum(), d[2]]))
 
 
-def _batched_dops(el: FloatArray, az: FloatArray, ep: npt.NDArray[np.int64], n_epochs: int) -> FloatArray:
+def batched_dops(el: FloatArray, az: FloatArray, ep: npt.NDArray[np.int64], n_epochs: int) -> FloatArray:
     ce = np.cos(el)
     h = np.stack([ce * np.sin(az), ce * np.cos(az), np.sin(el), np.ones_like(el)], axis=1)
     hh = np.zeros((n_epochs, 4, 4))
@@ -201,16 +205,7 @@ def _solve_wls_batch(
     n_ep = table.n_epochs
     m = table.sat.shape[0]
     ep = table.epoch_index
-    sys_col = np.full(m, -1, dtype=np.int64)
-    for j, s in enumerate(systems):
-        sys_col[table.system == s] = j
-
-    base_ok = table.sv_ok & (sys_col >= 0) & np.isfinite(table.pr_m)
-    if settings.cn0_mask_dbhz > 0.0:
-        base_ok &= ~(np.isfinite(table.cn0_dbhz) & (table.cn0_dbhz < settings.cn0_mask_dbhz))
-    if exclude is not None:
-        base_ok &= ~exclude
-    base_ok &= ~_duplicates(ep, table.sat)
+    sys_col, base_ok = usable_records(table, settings, exclude)
     pr = table.pr_corr_m.copy()
     if pr_offset_m is not None:
         pr = pr - np.nan_to_num(pr_offset_m, nan=0.0)
@@ -357,51 +352,114 @@ def _solve_wls_batch(
         for i in np.flatnonzero(active):
             reason[i] = f"not converged in {settings.max_iter} iterations"
 
-    # Validation: GDOP (RTKLIB's single-clock geometry over the satellites used) and chi-square.
+    return validated_solution(
+        estimator,
+        table,
+        settings,
+        status=status,
+        reason=reason,
+        x_out=x_out,
+        cov=cov,
+        n_used=n_used_out,
+        present=sys_present_out,
+        chi2=chi2,
+        n_iter=n_iter,
+        used=used_out,
+        res=res_out,
+        el=el_out,
+        az=az_out,
+        var=var_out,
+    )
+
+
+def validated_solution(
+    estimator: str,
+    table: MeasurementTable,
+    ws: WlsSettings,
+    *,
+    status: npt.NDArray[np.str_],
+    reason: npt.NDArray[np.str_],
+    x_out: FloatArray,
+    cov: FloatArray,
+    n_used: npt.NDArray[np.int64],
+    present: npt.NDArray[np.bool_],
+    chi2: FloatArray,
+    n_iter: npt.NDArray[np.int64],
+    used: npt.NDArray[np.bool_],
+    res: FloatArray,
+    el: FloatArray,
+    az: FloatArray,
+    var: FloatArray,
+) -> Solution:
+    """Validate per-epoch estimates and assemble the :class:`Solution` (shared by WLS and the per-epoch graph).
+
+    GDOP over the records used (RTKLIB's single-clock geometry) must be in (0, ``max_gdop``]; with
+    ``chi2_reject`` the chi-square test of the whitened residuals must pass. ``status`` and ``reason`` are
+    updated in place; position, clocks and covariance are blanked for epochs that are not ``ok``.
+    """
+    n_ep = table.n_epochs
+    ep = table.epoch_index
     ok = status == EpochStatus.OK.value
     dops = np.full((n_ep, 4), np.nan)
-    if np.any(used_out):
-        dops = _batched_dops(el_out[used_out], az_out[used_out], ep[used_out], n_ep)
-    k_pres = sys_present_out.sum(axis=1)
-    dof = n_used_out - 3 - k_pres
+    if np.any(used):
+        dops = batched_dops(el[used], az[used], ep[used], n_ep)
+    dof = n_used - 3 - present.sum(axis=1)
     thr = chi2_threshold(dof)
-    gdop_bad = ok & ~(dops[:, 0] > 0.0) | ok & (dops[:, 0] > settings.max_gdop)
+    gdop_bad = ok & ~(dops[:, 0] > 0.0) | ok & (dops[:, 0] > ws.max_gdop)
     status[gdop_bad] = EpochStatus.GDOP.value
     for i in np.flatnonzero(gdop_bad):
-        reason[i] = f"GDOP {dops[i, 0]:.1f} > {settings.max_gdop:g}"
-    if settings.chi2_reject:
+        reason[i] = f"GDOP {dops[i, 0]:.1f} > {ws.max_gdop:g}"
+    if ws.chi2_reject:
         chi_bad = (status == EpochStatus.OK.value) & (dof > 0) & (chi2 > thr)
         status[chi_bad] = EpochStatus.CHI2.value
         for i in np.flatnonzero(chi_bad):
             reason[i] = f"chi-square {chi2[i]:.1f} > {thr[i]:.1f} ({dof[i]} dof)"
     ok = status == EpochStatus.OK.value
-    p_out = np.where(ok[:, None], x_out[:, :3], np.nan)
-    clk = np.where(ok[:, None] & sys_present_out, x_out[:, 3:], np.nan)
-    cov = np.where(ok[:, None, None], cov, np.nan)
     return Solution(
         estimator=estimator,
-        systems=systems,
+        systems=tuple(ws.systems),
         week=table.week.copy(),
         tow_s=table.tow_s.copy(),
         status=status,
         reason=reason,
-        p_ecef_m=p_out,
-        clock_m=clk,
-        cov_ecef_m2=cov,
-        n_sats=np.where(ok, n_used_out, 0),
+        p_ecef_m=np.where(ok[:, None], x_out[:, :3], np.nan),
+        clock_m=np.where(ok[:, None] & present, x_out[:, 3:], np.nan),
+        cov_ecef_m2=np.where(ok[:, None, None], cov, np.nan),
+        n_sats=np.where(ok, n_used, 0),
         dops=dops,
         chi2=chi2,
         chi2_threshold=thr,
         n_iter=n_iter,
-        residual_m=res_out,
-        used=used_out & ok[ep],
-        el_rad=el_out,
-        az_rad=az_out,
-        var_m2=var_out,
+        residual_m=res,
+        used=used & ok[ep],
+        el_rad=el,
+        az_rad=az,
+        var_m2=var,
     )
 
 
-def _duplicates(ep: npt.NDArray[np.int64], sat: npt.NDArray[np.str_]) -> npt.NDArray[np.bool_]:
+def usable_records(
+    table: MeasurementTable, settings: WlsSettings, exclude: npt.NDArray[np.bool_] | None = None
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+    """Which records an estimator may use, before the elevation mask (which depends on the position).
+
+    Returns ``(sys_col, usable)``: (M,) the clock column of each record's constellation in ``settings.systems``
+    (-1 when the system is not used) and (M,) records with a healthy ephemeris, a pseudorange, C/N0 at or
+    above the mask, not in ``exclude`` and not duplicated within their epoch.
+    """
+    sys_col = np.full(table.sat.shape[0], -1, dtype=np.int64)
+    for j, s in enumerate(settings.systems):
+        sys_col[table.system == s] = j
+    usable = table.sv_ok & (sys_col >= 0) & np.isfinite(table.pr_m)
+    if settings.cn0_mask_dbhz > 0.0:
+        usable &= ~(np.isfinite(table.cn0_dbhz) & (table.cn0_dbhz < settings.cn0_mask_dbhz))
+    if exclude is not None:
+        usable &= ~exclude
+    usable &= ~duplicate_records(table.epoch_index, table.sat)
+    return sys_col, usable
+
+
+def duplicate_records(ep: npt.NDArray[np.int64], sat: npt.NDArray[np.str_]) -> npt.NDArray[np.bool_]:
     """Records whose satellite appears more than once in its epoch (both copies are dropped, as RTKLIB does)."""
     if sat.size == 0:
         return np.zeros(0, dtype=bool)
