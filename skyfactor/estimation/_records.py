@@ -6,7 +6,7 @@ variances a measurement gets depend only on the position it is evaluated at, nev
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -14,7 +14,7 @@ import numpy.typing as npt
 from ..errors import ConfigError
 from ..gnss.atmosphere import iono_scale_to, klobuchar_l1_delay_m, saastamoinen_delay_m
 from ..gnss.constants import FREQ_B1I_HZ
-from ..gnss.frames import ecef_to_llh
+from ..gnss.frames import ecef_to_llh, el_az_records
 from ..gnss.weighting import RtklibWeighting, WeightingContext, WeightingModel
 
 __all__ = ["AtmosphereSettings", "RecordEval", "evaluate_records"]
@@ -57,22 +57,11 @@ class RecordEval:
     iono_m: FloatArray
     tropo_m: FloatArray
     var_m2: FloatArray
-    iono_var_included: bool = field(default=True)
 
     @property
     def delay_m(self) -> FloatArray:
         """Ionosphere + troposphere [m]."""
         return np.asarray(self.iono_m + self.tropo_m)
-
-
-def _enu_of_unit(
-    u: FloatArray, lat: FloatArray, lon: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
-    e = -so * u[:, 0] + co * u[:, 1]
-    n = -sl * co * u[:, 0] - sl * so * u[:, 1] + cl * u[:, 2]
-    up = cl * co * u[:, 0] + cl * so * u[:, 1] + sl * u[:, 2]
-    return e, n, up
 
 
 def evaluate_records(
@@ -106,12 +95,8 @@ def evaluate_records(
     else:
         llh = ecef_to_llh(p_rx_ecef_m) if m else np.zeros((0, 3))
     lat, lon, h = llh[:, 0], llh[:, 1], llh[:, 2]
-    d = p_sv_ecef_m - p_rx_ecef_m
-    u = d / np.linalg.norm(d, axis=1, keepdims=True)
-    e, n, up = _enu_of_unit(u, lat, lon)
+    el, az = el_az_records(p_rx_ecef_m, p_sv_ecef_m, llh)
     unset = np.einsum("ij,ij->i", p_rx_ecef_m, p_rx_ecef_m) < 1.0
-    el = np.where(unset, np.pi / 2.0, np.arcsin(np.clip(up, -1.0, 1.0)))
-    az = np.where(unset, 0.0, np.mod(np.arctan2(e, n), 2.0 * np.pi))
     iono = np.zeros(m)
     tropo = np.zeros(m)
     if with_atmosphere and m:

@@ -155,23 +155,16 @@ def solve_wls(
     With ``start = "previous"`` the batch runs twice: from the Earth's centre, then from each epoch's last
     solved predecessor, which reproduces RTKLIB's sequential start without giving up the batching.
     """
-    kwargs = dict(
-        iono_bds=iono_bds,
-        exclude=exclude,
-        pr_offset_m=pr_offset_m,
-        var_extra_m2=var_extra_m2,
-        estimator=estimator,
-    )
+
+    def batch(x0: FloatArray | None) -> Solution:
+        return _solve_wls_batch(
+            table, iono_gps, settings, iono_bds=iono_bds, x0_ecef_m=x0, exclude=exclude,
+            pr_offset_m=pr_offset_m, var_extra_m2=var_extra_m2, estimator=estimator,
+        )  # fmt: skip
+
     if x0_ecef_m is not None or settings.start == "origin":
-        return _solve_wls_batch(table, iono_gps, settings, x0_ecef_m=x0_ecef_m, **kwargs)  # type: ignore[arg-type]
-    first = _solve_wls_batch(table, iono_gps, settings, x0_ecef_m=None, **kwargs)  # type: ignore[arg-type]
-    return _solve_wls_batch(
-        table,
-        iono_gps,
-        settings,
-        x0_ecef_m=previous_solution_start(first),
-        **kwargs,  # type: ignore[arg-type]
-    )
+        return batch(x0_ecef_m)
+    return batch(previous_solution_start(batch(None)))
 
 
 def previous_solution_start(sol: Solution) -> FloatArray:

@@ -41,7 +41,7 @@ from ..errors import ConfigError
 from ..estimation.solution import EpochStatus, Solution
 from ..estimation.wls import WlsSettings, solve_wls
 from ..gnss.epoch import MeasurementTable
-from ..gnss.frames import ecef_to_llh
+from ..gnss.frames import el_az_records
 from ..gnss.rinex_nav import NavData
 from . import metrics as mx
 from .dataset import DatasetConfig, FrameStatus, SensorBag, read_signal_truth, read_truth
@@ -280,16 +280,8 @@ def record_el_az(table: MeasurementTable, p_rx_ecef_m: FloatArray) -> tuple[Floa
     p_rx = p_rx_ecef_m[table.epoch_index]
     ok = np.all(np.isfinite(p_rx), axis=1) & np.all(np.isfinite(table.p_sv_ecef_m), axis=1)
     ok &= np.einsum("ij,ij->i", np.nan_to_num(p_rx), np.nan_to_num(p_rx)) > 1.0
-    if not np.any(ok):
-        return el, az
-    llh = np.atleast_2d(ecef_to_llh(p_rx[ok]))
-    sl, cl, so, co = np.sin(llh[:, 0]), np.cos(llh[:, 0]), np.sin(llh[:, 1]), np.cos(llh[:, 1])
-    d = table.p_sv_ecef_m[ok] - p_rx[ok]
-    e = -so * d[:, 0] + co * d[:, 1]
-    n = -sl * co * d[:, 0] - sl * so * d[:, 1] + cl * d[:, 2]
-    u = cl * co * d[:, 0] + cl * so * d[:, 1] + sl * d[:, 2]
-    el[ok] = np.arctan2(u, np.hypot(e, n))
-    az[ok] = np.mod(np.arctan2(e, n), 2.0 * math.pi)
+    if np.any(ok):
+        el[ok], az[ok] = el_az_records(p_rx[ok], table.p_sv_ecef_m[ok])
     return el, az
 
 
@@ -719,13 +711,9 @@ def run_dataset(config: DatasetConfig, settings: PipelineSettings = PipelineSett
     warnings: list[str] = []
     t0 = time.perf_counter()
     ws = settings.wls if settings.wls is not None else WlsSettings(systems=tuple(config.systems))
-    from ..gnss.epoch import build_measurements
-    from ..gnss.rinex_nav import read_nav
-    from ..gnss.rinex_obs import read_obs
+    from .spp import load_rinex
 
-    obs = read_obs(config.obs)
-    nav = read_nav(list(config.nav))
-    table = build_measurements(obs, nav, systems=ws.systems, max_prn=config.max_prn or None)
+    obs, nav, table = load_rinex(config.obs, config.nav, ws.systems, max_prn=config.max_prn or None)
     warnings += [str(w) for w in (*getattr(obs, "warnings", ()), *getattr(nav, "warnings", ()))]
     e = table.n_epochs
     truth_ecef = np.full((e, 3), np.nan)

@@ -32,16 +32,20 @@ class SppResult:
     nav: NavData
     settings: WlsSettings
     timing_s: dict[str, float] = field(default_factory=dict)
-    """Wall time of each stage [s]: ``load``, ``measurements``, ``solve``."""
+    """Wall time of each stage [s]: ``load`` (files read, measurement table built) and ``solve``."""
 
 
 def load_rinex(
-    obs_path: str | Path, nav_paths: Sequence[str | Path], systems: Sequence[str]
+    obs_path: str | Path,
+    nav_paths: Sequence[str | Path],
+    systems: Sequence[str],
+    max_prn: dict[str, int] | None = None,
 ) -> tuple[ObsData, NavData, MeasurementTable]:
-    """Read observations and navigation data and assemble the measurement table."""
+    """Read observations and navigation data and assemble the measurement table (``max_prn``: see
+    :func:`skyfactor.gnss.epoch.build_measurements`)."""
     obs = read_obs(obs_path)
     nav = read_nav(list(nav_paths))
-    table = build_measurements(obs, nav, systems=tuple(systems))
+    table = build_measurements(obs, nav, systems=tuple(systems), max_prn=max_prn)
     return obs, nav, table
 
 
@@ -60,10 +64,7 @@ def run_spp(
     if estimator not in ESTIMATORS:
         raise ConfigError(f"unknown estimator {estimator!r}; choose one of {', '.join(ESTIMATORS)}")
     t0 = time.perf_counter()
-    obs = read_obs(obs_path)
-    nav = read_nav(list(nav_paths))
-    t1 = time.perf_counter()
-    table = build_measurements(obs, nav, systems=settings.systems, max_prn=max_prn)
+    obs, nav, table = load_rinex(obs_path, nav_paths, settings.systems, max_prn=max_prn)
     t2 = time.perf_counter()
     if estimator == "wls":
         sol = solve_wls(table, nav.iono_gps, settings, iono_bds=nav.iono_bds)
@@ -76,7 +77,7 @@ def run_spp(
 
         sol = solve_window(table, nav.iono_gps, WindowSettings(wls=settings), iono_bds=nav.iono_bds)
     t3 = time.perf_counter()
-    timing = {"load": t1 - t0, "measurements": t2 - t1, "solve": t3 - t2}
+    timing = {"load": t2 - t0, "solve": t3 - t2}
     return SppResult(solution=sol, table=table, obs=obs, nav=nav, settings=settings, timing_s=timing)
 
 

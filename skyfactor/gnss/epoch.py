@@ -59,6 +59,13 @@ def carrier_frequency_hz(
     return f
 
 
+_RECORD_FIELDS = (
+    "sat", "system", "code", "freq_hz", "pr_m", "dop_hz", "cn0_dbhz", "p_sv_ecef_m", "v_sv_ecef_mps", "dt_sv_s",
+    "ddt_sv_sps", "tgd_s", "var_eph_m2", "sv_ok", "sv_reason",
+)  # fmt: skip
+"""Per-record fields shared by :class:`MeasurementTable` (all records) and :class:`Epoch` (one epoch's slice)."""
+
+
 @dataclass(frozen=True)
 class MeasurementTable:
     """All satellite records of a recording (M records over E epochs), records of one epoch contiguous.
@@ -123,26 +130,9 @@ class MeasurementTable:
     def epoch(self, i: int) -> Epoch:
         """The view of epoch ``i``."""
         s = slice(int(self.epoch_start[i]), int(self.epoch_start[i + 1]))
+        per_record = {name: getattr(self, name)[s] for name in _RECORD_FIELDS}
         return Epoch(
-            index=i,
-            week=int(self.week[i]),
-            tow_s=float(self.tow_s[i]),
-            flag=int(self.flag[i]),
-            sat=self.sat[s],
-            system=self.system[s],
-            code=self.code[s],
-            freq_hz=self.freq_hz[s],
-            pr_m=self.pr_m[s],
-            dop_hz=self.dop_hz[s],
-            cn0_dbhz=self.cn0_dbhz[s],
-            p_sv_ecef_m=self.p_sv_ecef_m[s],
-            v_sv_ecef_mps=self.v_sv_ecef_mps[s],
-            dt_sv_s=self.dt_sv_s[s],
-            ddt_sv_sps=self.ddt_sv_sps[s],
-            tgd_s=self.tgd_s[s],
-            var_eph_m2=self.var_eph_m2[s],
-            sv_ok=self.sv_ok[s],
-            sv_reason=self.sv_reason[s],
+            index=i, week=int(self.week[i]), tow_s=float(self.tow_s[i]), flag=int(self.flag[i]), **per_record
         )
 
     def __iter__(self) -> Iterator[Epoch]:

@@ -14,6 +14,7 @@ __all__ = [
     "ecef_to_enu",
     "ecef_to_llh",
     "el_az",
+    "el_az_records",
     "enu_to_ecef",
     "llh_to_ecef",
     "rot_enu_ecef",
@@ -106,4 +107,30 @@ def el_az(p_rx_ecef_m: npt.ArrayLike, p_sv_ecef_m: npt.ArrayLike) -> tuple[Float
     enu = u @ r.T
     el = np.arcsin(np.clip(enu[:, 2], -1.0, 1.0))
     az = np.mod(np.arctan2(enu[:, 0], enu[:, 1]), 2.0 * np.pi)
+    return el, az
+
+
+def el_az_records(
+    p_rx_ecef_m: npt.ArrayLike, p_sv_ecef_m: npt.ArrayLike, llh_rx: npt.ArrayLike | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """Elevation and azimuth [rad] of M satellites, each seen from its own receiver position (both (M, 3)).
+
+    ``llh_rx`` (M, 3) may pass the receivers' geodetic coordinates when known. A receiver at the Earth's centre
+    (not yet initialised) sees its satellite at the zenith (azimuth 0), as in :func:`el_az` and RTKLIB.
+    """
+    rx = np.asarray(p_rx_ecef_m, dtype=np.float64)
+    sv = np.asarray(p_sv_ecef_m, dtype=np.float64)
+    if rx.shape[0] == 0:
+        return np.zeros(0), np.zeros(0)
+    llh = ecef_to_llh(rx) if llh_rx is None else np.asarray(llh_rx, dtype=np.float64)
+    lat, lon = llh[:, 0], llh[:, 1]
+    d = sv - rx
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
+    e = -so * u[:, 0] + co * u[:, 1]
+    n = -sl * co * u[:, 0] - sl * so * u[:, 1] + cl * u[:, 2]
+    up = cl * co * u[:, 0] + cl * so * u[:, 1] + sl * u[:, 2]
+    unset = np.einsum("ij,ij->i", rx, rx) < 1.0
+    el = np.where(unset, np.pi / 2.0, np.arcsin(np.clip(up, -1.0, 1.0)))
+    az = np.where(unset, 0.0, np.mod(np.arctan2(e, n), 2.0 * np.pi))
     return el, az
