@@ -49,7 +49,7 @@ import re
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 import numpy.typing as npt
@@ -194,8 +194,56 @@ def _dir_from_theta_phi(theta: FloatArray, phi: FloatArray) -> FloatArray:
     return np.stack([s * np.cos(phi), s * np.sin(phi), np.cos(theta)], axis=1)
 
 
+class _RadialCamera(CameraModel):
+    """A radially symmetric fish-eye ``r = g(theta)`` about ``(cx, cy)``, ``theta`` from the optical axis.
+
+    Subclasses are frozen dataclasses with ``f_px``, ``cx``, ``cy``, ``max_theta_rad`` and give the radial
+    law :meth:`_radius_px` and its inverse :meth:`_theta_rad`; projection, scaling and the principal point
+    are shared.
+    """
+
+    f_px: float
+    cx: float
+    cy: float
+    max_theta_rad: float
+
+    @abstractmethod
+    def _radius_px(self, theta: FloatArray) -> FloatArray:
+        """Image radius [px] at off-axis angle ``theta`` [rad]."""
+
+    @abstractmethod
+    def _theta_rad(self, r: FloatArray) -> FloatArray:
+        """Off-axis angle [rad] at image radius ``r`` [px]."""
+
+    def _project(self, d: FloatArray) -> tuple[FloatArray, BoolArray]:
+        theta, phi = _theta_phi(d)
+        r = self._radius_px(theta)
+        ok = theta <= self.max_theta_rad + 1e-12
+        return np.stack([self.cx + r * np.cos(phi), self.cy + r * np.sin(phi)], axis=1), ok
+
+    def _unproject(self, p: FloatArray) -> tuple[FloatArray, BoolArray]:
+        dx, dy = p[:, 0] - self.cx, p[:, 1] - self.cy
+        theta = self._theta_rad(np.hypot(dx, dy))
+        return _dir_from_theta_phi(theta, np.arctan2(dy, dx)), theta <= self.max_theta_rad + 1e-12
+
+    def scaled(self, width: int, height: int) -> Self:
+        s = _uniform_scale(self, width, height)
+        return replace(
+            self,  # type: ignore[type-var]
+            f_px=self.f_px * s,
+            cx=_scale_centre(self.cx, s),
+            cy=_scale_centre(self.cy, s),
+            width=width,
+            height=height,
+        )
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        return (self.cx, self.cy)
+
+
 @dataclass(frozen=True)
-class PaperCamera(CameraModel):
+class PaperCamera(_RadialCamera):
     """The paper's fish-eye law ``d_pix = 2 f tan(theta / 2)`` (stereographic), theta off the optical axis."""
 
     f_px: float = 256.0
@@ -211,31 +259,11 @@ class PaperCamera(CameraModel):
     max_theta_rad: float = math.pi / 2.0
     """Field of view half-angle [rad]: directions further from the axis are invalid."""
 
-    def _project(self, d: FloatArray) -> tuple[FloatArray, BoolArray]:
-        theta, phi = _theta_phi(d)
-        r = 2.0 * self.f_px * np.tan(0.5 * theta)
-        ok = theta <= self.max_theta_rad + 1e-12
-        return np.stack([self.cx + r * np.cos(phi), self.cy + r * np.sin(phi)], axis=1), ok
+    def _radius_px(self, theta: FloatArray) -> FloatArray:
+        return np.asarray(2.0 * self.f_px * np.tan(0.5 * theta))
 
-    def _unproject(self, p: FloatArray) -> tuple[FloatArray, BoolArray]:
-        dx, dy = p[:, 0] - self.cx, p[:, 1] - self.cy
-        theta = 2.0 * np.arctan(np.hypot(dx, dy) / (2.0 * self.f_px))
-        return _dir_from_theta_phi(theta, np.arctan2(dy, dx)), theta <= self.max_theta_rad + 1e-12
-
-    def scaled(self, width: int, height: int) -> PaperCamera:
-        s = _uniform_scale(self, width, height)
-        return replace(
-            self,
-            f_px=self.f_px * s,
-            cx=_scale_centre(self.cx, s),
-            cy=_scale_centre(self.cy, s),
-            width=width,
-            height=height,
-        )
-
-    @property
-    def principal_point(self) -> tuple[float, float]:
-        return (self.cx, self.cy)
+    def _theta_rad(self, r: FloatArray) -> FloatArray:
+        return np.asarray(2.0 * np.arctan(r / (2.0 * self.f_px)))
 
     @classmethod
     def filling(cls, width: int, height: int, radius_px: float | None = None) -> PaperCamera:
@@ -245,7 +273,7 @@ class PaperCamera(CameraModel):
 
 
 @dataclass(frozen=True)
-class EquidistantCamera(CameraModel):
+class EquidistantCamera(_RadialCamera):
     """Equidistant fish-eye ``d_pix = f theta``."""
 
     f_px: float = 1024.0 / math.pi
@@ -261,31 +289,11 @@ class EquidistantCamera(CameraModel):
     max_theta_rad: float = math.pi / 2.0
     """Field of view half-angle [rad]."""
 
-    def _project(self, d: FloatArray) -> tuple[FloatArray, BoolArray]:
-        theta, phi = _theta_phi(d)
-        r = self.f_px * theta
-        ok = theta <= self.max_theta_rad + 1e-12
-        return np.stack([self.cx + r * np.cos(phi), self.cy + r * np.sin(phi)], axis=1), ok
+    def _radius_px(self, theta: FloatArray) -> FloatArray:
+        return np.asarray(self.f_px * theta)
 
-    def _unproject(self, p: FloatArray) -> tuple[FloatArray, BoolArray]:
-        dx, dy = p[:, 0] - self.cx, p[:, 1] - self.cy
-        theta = np.hypot(dx, dy) / self.f_px
-        return _dir_from_theta_phi(theta, np.arctan2(dy, dx)), theta <= self.max_theta_rad + 1e-12
-
-    def scaled(self, width: int, height: int) -> EquidistantCamera:
-        s = _uniform_scale(self, width, height)
-        return replace(
-            self,
-            f_px=self.f_px * s,
-            cx=_scale_centre(self.cx, s),
-            cy=_scale_centre(self.cy, s),
-            width=width,
-            height=height,
-        )
-
-    @property
-    def principal_point(self) -> tuple[float, float]:
-        return (self.cx, self.cy)
+    def _theta_rad(self, r: FloatArray) -> FloatArray:
+        return np.asarray(r / self.f_px)
 
 
 @dataclass(frozen=True)
