@@ -131,3 +131,25 @@ def short_obs(src: Path, dst: Path, first_tow_s: float, n_epochs: int) -> Path:
                 out.append(line)
     dst.write_text("".join(out), encoding="ascii", newline="")
     return dst
+
+
+def write_hk_toml(
+    tmp_path: Path, obs: Path | None = None, extra: str = "", name: str = "hk_tst_20190428"
+) -> Path:
+    """A ``dataset.toml`` in ``tmp_path`` for the shared HK 2019 recording (skips the test when it is absent)."""
+    from ..conftest import real_data
+
+    d = real_data(HK)
+    p = tmp_path / "dataset.toml"
+    p.write_text(
+        f"""[dataset]
+name = "{name}"
+obs = "{obs or d / "COM3_190428_124409.obs"}"
+nav = ["{d / "hksc1180.19n"}", "{d / "hksc1180.19b"}"]
+systems = ["G", "C"]
+[truth]
+format = "week_tow_llh_csv"
+path = "{d / "groundTruth_TST.csv"}"
+{extra}"""
+    )
+    return p

@@ -25,25 +25,7 @@ from skyfactor.gnss.frames import ecef_to_llh, llh_to_ecef
 from skyfactor.gnss.time import gps_to_unix
 
 from ..conftest import REPO, real_data
-from .bagtools import CORRUPT, HK, sky_jpeg, wall_points, write_bag
-
-
-def _hk_toml(tmp_path: Path, extra: str = "") -> Path:
-    d = real_data(HK)
-    p = tmp_path / "dataset.toml"
-    p.write_text(
-        f"""[dataset]
-name = "hk"
-obs = "{d / "COM3_190428_124409.obs"}"
-nav = ["{d / "hksc1180.19n"}", "{d / "hksc1180.19b"}"]
-systems = ["G", "C"]
-
-[truth]
-format = "week_tow_llh_csv"
-path = "{d / "groundTruth_TST.csv"}"
-{extra}"""
-    )
-    return p
+from .bagtools import CORRUPT, HK, sky_jpeg, wall_points, write_bag, write_hk_toml
 
 
 def _minimal(tmp_path: Path, body: str) -> Path:
@@ -56,7 +38,7 @@ def _minimal(tmp_path: Path, body: str) -> Path:
 
 # ------------------------------------------------------------------------------------------------ loader
 def test_hk_dataset_loads_with_truth(tmp_path: Path) -> None:
-    cfg = load_dataset(_hk_toml(tmp_path))
+    cfg = load_dataset(write_hk_toml(tmp_path, name="hk"))
     assert cfg.name == "hk" and cfg.systems == ("G", "C") and len(cfg.nav) == 2
     assert cfg.truth is not None and cfg.truth.format is TruthFormat.WEEK_TOW_LLH_CSV
     assert cfg.sensors is None and cfg.camera is None

@@ -18,29 +18,12 @@ from skyfactor.experiments.results import EPOCH_COLUMNS, write_result_folder
 from skyfactor.gnss.time import gps_to_unix
 
 from ..conftest import real_data
-from .bagtools import CORRUPT, HK, short_obs, sky_jpeg, wall_points, write_bag
+from .bagtools import CORRUPT, HK, short_obs, sky_jpeg, wall_points, write_bag, write_hk_toml
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
     with path.open(newline="") as fh:
         return list(csv.DictReader(fh))
-
-
-def _write_hk_toml(tmp_path: Path, obs: Path | None = None, extra: str = "") -> Path:
-    d = real_data(HK)
-    p = tmp_path / "dataset.toml"
-    p.write_text(
-        f"""[dataset]
-name = "hk_tst_20190428"
-obs = "{obs or d / "COM3_190428_124409.obs"}"
-nav = ["{d / "hksc1180.19n"}", "{d / "hksc1180.19b"}"]
-systems = ["G", "C"]
-[truth]
-format = "week_tow_llh_csv"
-path = "{d / "groundTruth_TST.csv"}"
-{extra}"""
-    )
-    return p
 
 
 def test_parse_methods() -> None:
@@ -52,7 +35,7 @@ def test_parse_methods() -> None:
 
 def test_hk_run_matches_spp(tmp_path: Path) -> None:
     """Acceptance: GNSS-only HK 2019, metrics over the 485 truth epochs, wls identical to ``skyfactor spp``."""
-    toml = _write_hk_toml(tmp_path)
+    toml = write_hk_toml(tmp_path)
     out = tmp_path / "run"
     assert (
         main(["run", str(toml), "--out", str(out), "--methods", "wls,wls-ne,fg-nc", "-q", "--no-plots"]) == 0
@@ -139,7 +122,7 @@ def test_broken_images_and_scans_still_give_a_full_result(
         ],  # 4 missing
         imu=[(float(u), 1.0) for u in unix],
     )
-    toml = _write_hk_toml(tmp_path, obs, '[sensors]\nbag = "sensors.bag"\n' + _CAMERA)
+    toml = write_hk_toml(tmp_path, obs, '[sensors]\nbag = "sensors.bag"\n' + _CAMERA)
     settings = PipelineSettings(methods=parse_methods("wls,wls-ne,wls-nc,fg-nc"), progress=False)
     run = run_dataset(load_dataset(toml), settings)
     assert run.table.n_epochs == 6
@@ -187,7 +170,7 @@ def test_missing_or_corrupt_bag_gives_a_full_result(
     obs, _ = short_hk
     if bag_bytes is not None:
         (tmp_path / "sensors.bag").write_bytes(bag_bytes)
-    toml = _write_hk_toml(tmp_path, obs, '[sensors]\nbag = "sensors.bag"\n' + _CAMERA)
+    toml = write_hk_toml(tmp_path, obs, '[sensors]\nbag = "sensors.bag"\n' + _CAMERA)
     run = run_dataset(
         load_dataset(toml), PipelineSettings(methods=parse_methods("wls,wls-ne"), progress=False)
     )
