@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,10 +13,10 @@ from skyfactor.estimation.raim import _replicate_epochs
 from skyfactor.estimation.solution import Solution
 from skyfactor.estimation.wls import WlsSettings, solve_wls
 from skyfactor.gnss.weighting import weighting_from_name
+from tests.conftest import SHARED_REAL
 from tests.synthetic_gnss import IONO_GPS, make_table
 
-SHARED = Path(os.environ.get("SKYFACTOR_SHARED_DATA", Path(__file__).parents[2] / ".." / "shared" / "data"))
-HK = (SHARED / "real" / "hk_tst_20190428_ublox_kinematic").resolve()
+HK = SHARED_REAL / "hk_tst_20190428_ublox_kinematic"
 
 
 def assert_same_solution(a: Solution, b: Solution, pos_m: float = 1e-6, cov_rel: float = 1e-9) -> None:

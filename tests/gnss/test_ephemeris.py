@@ -6,8 +6,6 @@ import csv
 import dataclasses
 import datetime as dt
 import math
-import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +23,7 @@ from skyfactor.gnss.ephemeris import (
 )
 from skyfactor.gnss.rinex_nav import KeplerEphemerides, NavData, read_nav
 from skyfactor.gnss.time import datetime_to_gps
+from tests.conftest import SHARED_REAL
 
 DATA = Path(__file__).parent / "data"
 MIXED = DATA / "nav_mixed_v304.rnx"
@@ -32,13 +31,7 @@ WEEK = 2295
 T0 = 302400.0  # 2024-01-03 12:00 GPST, toe of G10
 
 
-def _real_dir() -> Path:
-    env = os.environ.get("SKYFACTOR_SHARED_DATA")
-    base = Path(env) if env else (Path(__file__).parents[2] / ".." / "shared" / "data").resolve()
-    return base / "real" if (base / "real").is_dir() else base
-
-
-REAL = _real_dir()
+REAL = SHARED_REAL
 
 
 @pytest.fixture(scope="module")
@@ -511,54 +504,3 @@ def test_matches_rtklib_satellite_states(folder: str) -> None:
     assert dp.max() < 0.002
     assert dclk.max() < 1e-11
     np.testing.assert_allclose(st.var_eph_m2, ref_var, rtol=0, atol=5e-4)
-
-
-def test_speed_batched_and_per_call(nav: NavData) -> None:
-    folder = REAL / "hk_tst_20190428_ublox_kinematic"
-    if folder.is_dir():
-        nav = read_nav([folder / "hksc1180.19n", folder / "hksc1180.19b"])
-        sats = np.array(
-            [
-                "G02",
-                "G05",
-                "G06",
-                "G12",
-                "G17",
-                "G19",
-                "G13",
-                "G24",
-                "C01",
-                "C02",
-                "C03",
-                "C04",
-                "C06",
-                "C07",
-                "C08",
-                "C11",
-                "C13",
-                "C14",
-                "C16",
-                "C28",
-            ]
-        )
-        week, t = 2051, 45900.0
-    else:
-        sats = np.array(["G10", "E11", "C03"] * 7)[:20]
-        week, t = WEEK, T0 + 1000.0
-    satellite_states(nav, sats, week, t)
-    n = 300
-    t0 = time.perf_counter()
-    for _ in range(n):
-        satellite_states(nav, sats, week, t)
-    per_call = (time.perf_counter() - t0) / n
-    big = np.tile(sats, 1500)
-    t0 = time.perf_counter()
-    st = satellite_states(nav, big, week, np.full(big.shape[0], t))
-    batched = time.perf_counter() - t0
-    print(
-        f"satellite_states: {per_call * 1e6:.0f} us per call of {sats.shape[0]} sats; "
-        f"{batched * 1e3:.1f} ms for {big.shape[0]} sat-epochs in one call"
-    )
-    assert st.p_sv_ecef_m.shape == (big.shape[0], 3)
-    assert per_call < 2e-3  # generous: shared machines; typical is ~0.15 ms
-    assert batched < 0.5  # typical is ~0.03 s

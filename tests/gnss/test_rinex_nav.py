@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import gzip
-import os
 from pathlib import Path
 
 import numpy as np
@@ -12,19 +11,14 @@ import pytest
 
 from skyfactor.errors import InputFileError
 from skyfactor.gnss.rinex_nav import KeplerEphemerides, NavData, read_nav, write_nav
+from tests.conftest import SHARED_REAL
 
 DATA = Path(__file__).parent / "data"
 MIXED = DATA / "nav_mixed_v304.rnx"
 GPS_V2 = DATA / "nav_gps_v210.05n"
 
 
-def _real_dir() -> Path:
-    env = os.environ.get("SKYFACTOR_SHARED_DATA")
-    base = Path(env) if env else (Path(__file__).parents[2] / ".." / "shared" / "data").resolve()
-    return base / "real" if (base / "real").is_dir() else base
-
-
-REAL = _real_dir()
+REAL = SHARED_REAL
 HK = REAL / "hk_tst_20190428_ublox_kinematic"
 NAGOYA = REAL / "nagoya_static_20240624_mosaicx5"
 

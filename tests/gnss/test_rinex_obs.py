@@ -10,7 +10,6 @@ from __future__ import annotations
 import datetime as dt
 import gzip
 import math
-import os
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -29,20 +28,14 @@ from skyfactor.gnss.rinex_obs import (
     write_obs,
     write_obs_data,
 )
+from tests.conftest import SHARED_REAL
 
 DATA = Path(__file__).parent / "data"
 R2_FILE = DATA / "rinex211_mixed_wrapped.obs"
 R3_FILE = DATA / "rinex302_mixed_bds.obs"
 
 
-def _shared_real() -> Path:
-    env = os.environ.get("SKYFACTOR_SHARED_DATA")
-    base = Path(env) if env else Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
-    base = base.resolve()
-    return base / "real" if (base / "real").is_dir() else base
-
-
-REAL = _shared_real()
+REAL = SHARED_REAL
 HK = REAL / "hk_tst_20190428_ublox_kinematic" / "COM3_190428_124409.obs"
 NAGOYA_ROVER = REAL / "nagoya_static_20240624_mosaicx5" / "rover.obs"
 NAGOYA_BASE = REAL / "nagoya_static_20240624_mosaicx5" / "base.obs"
@@ -969,16 +962,3 @@ def test_real_gsi_rinex210() -> None:
     # the '4' after L2 and P2 is the LLI (bit 2: anti-spoofing on), not the SSI
     assert d.obs["L2W"][0] == 43647388.242 and d.lli["L2W"][0] == 4 and d.lli["C2W"][0] == 4
     assert d.ssi["L2W"][0] == 0 and d.lli["L1C"][0] == 0
-
-
-@pytest.mark.slow
-def test_real_files_parse_fast() -> None:
-    import time
-
-    path = _need(HK)
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        read_obs(path)
-        times.append(time.perf_counter() - t0)
-    assert float(np.median(times)) < 0.3, times

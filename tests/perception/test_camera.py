@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -24,16 +23,9 @@ from skyfactor.perception.camera import (
     pixel_to_el_az,
     sky_direction_to_pixel,
 )
+from tests.conftest import SHARED_REAL
 
-
-def _shared_data() -> Path:
-    env = os.environ.get("SKYFACTOR_SHARED_DATA")
-    if env:
-        return Path(env)
-    return (Path(__file__).parents[2] / ".." / "shared" / "data" / "real").resolve()
-
-
-KALIBR_YAML = _shared_data() / "urbannav_lidar" / "urbanloco_hk_fisheye_intrinsic.yaml"
+KALIBR_YAML = SHARED_REAL / "urbannav_lidar" / "urbanloco_hk_fisheye_intrinsic.yaml"
 
 URBANLOCO = OmniRadtanCamera(
     xi=1.5877119920012108,

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -21,18 +19,10 @@ from skyfactor.perception.lidar import (
     pointcloud2_to_array,
     transform_points,
 )
+from tests.conftest import SHARED_REAL
+from tests.perception.lidar_scene import Plate, Wall, box_walls, scan
 
-sys.path.insert(0, str(Path(__file__).parent))
-from lidar_scene import Plate, Wall, box_walls, scan
-
-
-def _shared_real() -> Path:
-    env = os.environ.get("SKYFACTOR_SHARED_DATA")
-    base = Path(env) if env else Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
-    return (base / "real").resolve()
-
-
-REAL_PCD = _shared_real() / "urbannav_lidar" / "2.pcd"
+REAL_PCD = SHARED_REAL / "urbannav_lidar" / "2.pcd"
 needs_real = pytest.mark.skipif(not REAL_PCD.is_file(), reason=f"real UrbanNav scan not found at {REAL_PCD}")
 
 

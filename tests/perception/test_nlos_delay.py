@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,9 +18,7 @@ from skyfactor.perception.nlos_delay import (
     mirror_delay_m,
     paper_delay_m,
 )
-
-sys.path.insert(0, str(Path(__file__).parent))
-from lidar_scene import Wall, scan
+from tests.perception.lidar_scene import Wall, scan
 
 R = math.radians
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -20,16 +19,9 @@ from skyfactor.perception.sky import (
     segment_sky_paper,
     sky_iou,
 )
+from tests.conftest import SHARED_REAL
 
-
-def _shared_data() -> Path:
-    env = os.environ.get("SKYFACTOR_SHARED_DATA")
-    if env:
-        return Path(env)
-    return (Path(__file__).parents[2] / ".." / "shared" / "data" / "real").resolve()
-
-
-SKY_DIR = _shared_data() / "fisheye_sky_urban"
+SKY_DIR = SHARED_REAL / "fisheye_sky_urban"
 CIRCLE_926 = FisheyeCircle.centred(926, 926, 462.0)
 
 

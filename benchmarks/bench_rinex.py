@@ -1,0 +1,57 @@
+"""Benchmark: RINEX parsing and satellite states on the shared real recordings (medians of several runs).
+
+Targets (issue 2): the Hong Kong 2019 observation file parses in well under 0.3 s; satellite states for all
+of its records cost well under 0.2 s. Usage: ``python benchmarks/bench_rinex.py [--runs N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
+FILES = {
+    "HK 2019 obs (RINEX 3.03)": REAL / "hk_tst_20190428_ublox_kinematic" / "COM3_190428_124409.obs",
+    "Nagoya rover obs (RINEX 3.04)": REAL / "nagoya_static_20240624_mosaicx5" / "rover.obs",
+    "GSI 0759 obs (RINEX 2.10)": REAL / "gsi0759_20050402_gps_static" / "07590920.05o",
+}
+
+
+def _median_s(fn: Callable[[], object], runs: int) -> float:
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--runs", type=int, default=5)
+    args = ap.parse_args()
+    from skyfactor.gnss.epoch import build_measurements
+    from skyfactor.gnss.rinex_nav import read_nav
+    from skyfactor.gnss.rinex_obs import read_obs
+
+    for label, path in FILES.items():
+        if not path.exists():
+            print(f"{label}: skipped, {path} not found")
+            continue
+        t = _median_s(lambda path=path: read_obs(path), args.runs)
+        print(f"{label}: read_obs median {t * 1e3:.1f} ms ({args.runs} runs)")
+    hk = REAL / "hk_tst_20190428_ublox_kinematic"
+    if hk.exists():
+        obs = read_obs(hk / "COM3_190428_124409.obs")
+        nav = read_nav([hk / "hksc1180.19n", hk / "hksc1180.19b"])
+        t = _median_s(lambda: build_measurements(obs, nav, systems=("G", "C", "E")), args.runs)
+        print(f"HK 2019: measurement table incl. satellite states for {obs.sat.size} records: "
+              f"median {t * 1e3:.1f} ms (target < 200 ms: {'met' if t < 0.2 else 'NOT met'})")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
