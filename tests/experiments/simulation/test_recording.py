@@ -189,7 +189,7 @@ def test_lidar_sees_the_wall_at_its_distance() -> None:
 
 def test_perception_and_estimation_do_not_import_the_simulator() -> None:
     offenders = []
-    for pkg in ("perception", "estimation"):
+    for pkg in ("gnss", "factors", "perception", "estimation"):
         for path in (ROOT / "skyfactor" / pkg).rglob("*.py"):
             text = path.read_text()
             tree = ast.parse(text)
