@@ -52,6 +52,10 @@ def run(args: argparse.Namespace) -> int:
     from .simulation.scene import load_scene
     from .simulation.simulate import simulate
 
+    from ..errors import ConfigError
+
+    if args.epochs < 1:
+        raise ConfigError(f"--epochs must be at least 1, got {args.epochs}")
     out = Path(args.out)
     methods = DEFAULT_METHODS if args.methods is None else parse_methods(args.methods)
     t_start = time.perf_counter()
