@@ -46,13 +46,12 @@ def _f(v: Any, fmt: str = "{:.2f}") -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, run, write and print; 0 when every canyon produced a result folder."""
+    from ..errors import ConfigError
     from .dataset import load_dataset
     from .pipeline import DEFAULT_METHODS, PipelineSettings, parse_methods, run_dataset
     from .results import read_result_folder, write_result_folder
     from .simulation.scene import load_scene
     from .simulation.simulate import simulate
-
-    from ..errors import ConfigError
 
     if args.epochs < 1:
         raise ConfigError(f"--epochs must be at least 1, got {args.epochs}")
