@@ -183,6 +183,8 @@ class CameraConfig:
     """Projection model at the image resolution in the bag."""
     mount: CameraMount
     """Rotation, tilt and handedness of the camera on the vehicle."""
+    sky_model: str = "urban"
+    """Sky-classifier weights for this camera's images (a key of :data:`skyfactor.perception.sky.SKY_MODELS`)."""
 
 
 _IDENTITY4 = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))
@@ -286,7 +288,11 @@ class DatasetConfig:
             }
             out["antenna_body_m"] = None if self.antenna_body_m is None else list(self.antenna_body_m)
         if self.camera is not None:
-            out["camera"] = {"model": repr(self.camera.model), "mount": repr(self.camera.mount)}
+            out["camera"] = {
+                "model": repr(self.camera.model),
+                "mount": repr(self.camera.mount),
+                "sky_model": self.camera.sky_model,
+            }
         return out
 
 
@@ -301,7 +307,7 @@ _KEYS: dict[str, set[str]] = {
     "sensors.topics": {"image", "points", "imu"},
     "camera": {
         "model", "kalibr", "kalibr_camera", "width", "height", "mirrored", "rotation_deg", "tilt_forward_deg",
-        "tilt_right_deg", "rate_hz", *_CAMERA_FIELDS,
+        "tilt_right_deg", "rate_hz", "sky_model", *_CAMERA_FIELDS,
     },
     "lidar": {"model", "rate_hz", "max_range_m", "frame", "T_body_lidar"},
     "imu": {"rate_hz", "orientation", "heading_noise_deg", "forward_axis", "heading_offset_deg"},
@@ -542,6 +548,11 @@ def _camera_config(doc: _Toml, ext: dict[str, Any]) -> CameraConfig | None:
         tilt_right_rad=math.radians(doc.float_("camera", t, "tilt_right_deg", 0.0)),
         mirrored=bool(t.get("mirrored", True)),
     )
+    from ..perception.sky import SKY_MODELS
+
+    sky_model = doc.str_("camera", t, "sky_model", "urban")
+    if sky_model not in SKY_MODELS:
+        raise doc.error("camera", "sky_model", f"unknown sky model {sky_model!r}; choose {', '.join(SKY_MODELS)}")
     if "kalibr" in t:
         yaml = doc.file("camera", t, "kalibr")
         model: cam.CameraModel = cam.load_kalibr_camera(yaml, doc.str_("camera", t, "kalibr_camera", "cam0"))
@@ -549,7 +560,7 @@ def _camera_config(doc: _Toml, ext: dict[str, Any]) -> CameraConfig | None:
             w = int(doc.float_("camera", t, "width", model.width, minimum=1))
             h = int(doc.float_("camera", t, "height", model.height, minimum=1))
             model = model.scaled(w, h)
-        return CameraConfig(model, mount)
+        return CameraConfig(model, mount, sky_model)
     kind = doc.str_("camera", t, "model")
     if kind not in _CAMERA_CLASSES:
         raise doc.error(
@@ -577,7 +588,7 @@ def _camera_config(doc: _Toml, ext: dict[str, Any]) -> CameraConfig | None:
         raise doc.error(
             "camera", extra[0], f"not a parameter of the {kind} model (its: {', '.join(sorted(names))})"
         )
-    return CameraConfig(cls(**kwargs), mount)
+    return CameraConfig(cls(**kwargs), mount, sky_model)
 
 
 def _lidar_config(doc: _Toml, ext: dict[str, Any]) -> LidarConfig:

@@ -39,6 +39,8 @@ from ..errors import InputFileError, SkyfactorError
 __all__ = [
     "DEFAULT_SKY_WEIGHTS",
     "FEATURE_NAMES",
+    "RENDERED_SKY_WEIGHTS",
+    "SKY_MODELS",
     "FisheyeCircle",
     "PaperSkySettings",
     "SkyImageError",
@@ -52,6 +54,7 @@ __all__ = [
     "segment_sky",
     "segment_sky_paper",
     "sky_iou",
+    "sky_settings_for",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -123,6 +126,36 @@ DEFAULT_SKY_WEIGHTS: tuple[float, ...] = (
     -4.4586,
 )
 """Logistic weights of :data:`FEATURE_NAMES` (fitted on ``fisheye_sky_urban`` at 256 px, seed 0)."""
+
+RENDERED_SKY_WEIGHTS: tuple[float, ...] = (
+    5.1429,
+    1.7147,
+    -3.4254,
+    0.5737,
+    -2.2842,
+    0.2846,
+    -2.1688,
+    4.8211,
+    2.735,
+    -10.7236,
+)
+"""Logistic weights for skyfactor's rendered canyons (``scripts/fit_rendered_sky.py``: frames of both built-in
+canyons of one seed, scored on another). Their glass and window facades mirror the sky, so colour alone says
+little there and brightness relative to the exposure reference carries the decision."""
+
+SKY_MODELS: dict[str, tuple[float, ...]] = {"urban": DEFAULT_SKY_WEIGHTS, "rendered": RENDERED_SKY_WEIGHTS}
+"""Named classifier weights, chosen per camera (``[camera] sky_model`` of a dataset; like an intrinsic
+calibration, a colour classifier belongs to a camera and its scenes). ``urban`` (default): real urban fish-eye
+images; ``rendered``: skyfactor's simulator."""
+
+
+def sky_settings_for(model: str) -> SkySettings:
+    """:class:`SkySettings` with the weights of the named :data:`SKY_MODELS` entry (ConfigError if unknown)."""
+    from ..errors import ConfigError
+
+    if model not in SKY_MODELS:
+        raise ConfigError(f"unknown sky model {model!r}; known: {', '.join(sorted(SKY_MODELS))}")
+    return SkySettings(weights=SKY_MODELS[model])
 
 
 @dataclass(frozen=True)

@@ -186,7 +186,10 @@ class _Maps:
 
 
 def _maps_from_input(
-    data: SkySegmentation | npt.NDArray[np.generic] | None, camera: CameraModel, method: VisibilityMethod
+    data: SkySegmentation | npt.NDArray[np.generic] | None,
+    camera: CameraModel,
+    method: VisibilityMethod,
+    sky_settings: SkySettings | None = None,
 ) -> _Maps | None:
     if data is None:
         return None
@@ -218,7 +221,7 @@ def _maps_from_input(
         if method is VisibilityMethod.PAPER:
             mask = segment_sky_paper(arr, circle=horizon)
             return _Maps(np.asarray(mask > 127), None, 1.0, (0.0, 0.0), horizon, True, "", mask)
-        seg = segment_sky(arr, SkySettings(), circle=horizon)
+        seg = segment_sky(arr, sky_settings or SkySettings(), circle=horizon)
         return _maps_from_input(seg, camera, method)
     sky = np.asarray(arr > 127, dtype=np.bool_)
     return _Maps(sky, None, 1.0, (0.0, 0.0), None, True, "", np.where(sky, 255, 0).astype(np.uint8))
@@ -260,13 +263,15 @@ def classify_satellites(
     mount: CameraMount = CameraMount(),
     settings: VisibilitySettings = VisibilitySettings(),
     method: VisibilityMethod | str = VisibilityMethod.DEFAULT,
+    sky_settings: SkySettings | None = None,
 ) -> VisibilityCall:
     """LOS / NLOS / UNKNOWN and confidence for satellites at ``el_rad``, ``az_rad`` ``(N,)`` [rad].
 
     ``mask_or_segmentation`` is a :class:`SkySegmentation`, an ``(H, W)`` sky mask (255 = sky), an
     ``(H, W, 3)`` BGR image (segmented here with the camera's horizon circle) or None (every satellite
     UNKNOWN, reason 'no_image'). ``camera`` must have the image's size. ``heading_rad`` is the vehicle
-    heading, clockwise from north; see :mod:`skyfactor.perception.camera` for the frames.
+    heading, clockwise from north; see :mod:`skyfactor.perception.camera` for the frames. ``sky_settings``
+    (default :class:`SkySettings`) segments an image passed in (e.g. ``sky_settings_for(camera's sky model)``).
     """
     m = VisibilityMethod(method)
     el = np.atleast_1d(np.asarray(el_rad, dtype=np.float64))
@@ -284,7 +289,7 @@ def classify_satellites(
     reason = np.array([""] * n, dtype=object)
     pix, in_img = sky_direction_to_pixel(camera, el, az, heading_rad, mount)
 
-    maps = _maps_from_input(mask_or_segmentation, camera, m)
+    maps = _maps_from_input(mask_or_segmentation, camera, m, sky_settings)
     below = el < settings.min_elevation_rad
     reason[~in_img] = "outside_image"
     reason[below] = "below_horizon"

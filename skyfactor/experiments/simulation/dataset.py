@@ -46,7 +46,12 @@ def camera_table(sim: Simulator) -> dict[str, Any]:
     out: dict[str, Any] = {"model": cs.model, "width": cam.width, "height": cam.height}
     out.update({k: float(v) for k, v in params.items()})
     out.update(
-        {"mirrored": cs.mirrored, "rotation_deg": float(cs.rotation_deg), "rate_hz": float(cs.rate_hz)}
+        {
+            "mirrored": cs.mirrored,
+            "rotation_deg": float(cs.rotation_deg),
+            "rate_hz": float(cs.rate_hz),
+            "sky_model": "rendered",
+        }
     )
     return out
 

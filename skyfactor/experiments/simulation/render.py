@@ -173,6 +173,13 @@ class Renderer:
 
     def render(self, p_cam_enu_m: FloatArray, heading_rad: float, t_rel_s: float) -> npt.NDArray[np.uint8]:
         """An RGB image (H, W, 3) from the camera at ``p_cam_enu_m`` with the vehicle heading ``heading_rad``."""
+        return self.render_with_sky(p_cam_enu_m, heading_rad, t_rel_s)[0]
+
+    def render_with_sky(
+        self, p_cam_enu_m: FloatArray, heading_rad: float, t_rel_s: float
+    ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+        """The RGB image of :meth:`render` and its true sky mask (H, W) uint8, 255 = open sky, 0 = anything
+        else or outside the camera's field of view (for training and scoring segmentations)."""
         s, c = math.sin(heading_rad), math.cos(heading_rad)
         r_enu_body = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
         dv = self.d_body @ r_enu_body.T.astype(np.float32)
@@ -242,7 +249,10 @@ class Renderer:
         q = (np.clip(img, 0.0, 1.0) * 4095.0).astype(np.int16)
         out8 = np.zeros((self.valid.shape[0], 3), dtype=np.uint8)
         out8[self.sel] = self.gamma_lut[q]
-        return out8.reshape(self.camera.height, self.camera.width, 3)
+        sky8 = np.zeros(self.valid.shape[0], dtype=np.uint8)
+        sky8[self.sel[~hit]] = 255
+        shape = (self.camera.height, self.camera.width)
+        return out8.reshape(*shape, 3), sky8.reshape(shape)
 
     def encode_jpeg(self, rgb: npt.NDArray[np.uint8]) -> bytes:
         """JPEG bytes of an RGB image at the configured quality."""
