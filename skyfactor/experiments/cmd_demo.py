@@ -1,6 +1,7 @@
 """``skyfactor demo``: the main job on the built-in default.
 
-Simulates both built-in canyons with fixed seeds, runs every method on each recording, writes one result folder
+Simulates both built-in canyons with fixed seeds, runs every method (the default ones and ``window``, the
+sliding window with the camera, LiDAR and AHRS heading) on each recording, writes one result folder
 per canyon under ``--out`` (default ``./skyfactor-demo``) and prints the paper-style tables with the paper's
 figures (Bai, Wen, Hsu 2020, Tables 2-4, 7, 8) beside ours.
 """
@@ -11,9 +12,12 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["PAPER", "SCENES", "add_arguments", "run"]
+if TYPE_CHECKING:
+    from .pipeline import Method
+
+__all__ = ["PAPER", "SCENES", "add_arguments", "demo_methods", "run"]
 
 SCENES: dict[str, int] = {"canyon-regular": 2020, "canyon-irregular": 2021}
 """Built-in scenes of the demo and their fixed seeds."""
@@ -30,11 +34,18 @@ PAPER: dict[str, dict[str, float]] = {
 """The paper's mean 2D errors [m], WLS-NE availability and NLOS fraction per canyon."""
 
 
+def demo_methods() -> tuple[Method, ...]:
+    """Methods of the demo: the pipeline's defaults and ``window`` (about 1 s per canyon at 150 epochs)."""
+    from .pipeline import DEFAULT_METHODS, Method
+
+    return (*DEFAULT_METHODS, Method.WINDOW)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Register the ``demo`` options."""
     p.add_argument("--out", default="skyfactor-demo", help="output folder (default: %(default)s)")
     p.add_argument("--epochs", type=int, default=150, help="epochs per canyon (default: %(default)s)")
-    p.add_argument("--methods", default=None, help="methods to run (default: every applicable one)")
+    p.add_argument("--methods", default=None, help="methods to run (default: the run defaults and window)")
     p.add_argument("--visibility", choices=("paper", "default"), default="paper",
                    help="visibility method on the synthetic images (default: %(default)s)")  # fmt: skip
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
@@ -48,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     """Simulate, run, write and print; 0 when every canyon produced a result folder."""
     from ..errors import ConfigError
     from .dataset import load_dataset
-    from .pipeline import DEFAULT_METHODS, PipelineSettings, parse_methods, run_dataset
+    from .pipeline import PipelineSettings, parse_methods, run_dataset
     from .results import read_result_folder, write_result_folder
     from .simulation.scene import load_scene
     from .simulation.simulate import simulate
@@ -56,11 +67,13 @@ def run(args: argparse.Namespace) -> int:
     if args.epochs < 1:
         raise ConfigError(f"--epochs must be at least 1, got {args.epochs}")
     out = Path(args.out)
-    methods = DEFAULT_METHODS if args.methods is None else parse_methods(args.methods)
+    methods = demo_methods() if args.methods is None else parse_methods(args.methods)
     t_start = time.perf_counter()
     lines = ["", "skyfactor demo: mean 2D error [m] (paper's figure in brackets)", ""]
-    lines.append("| canyon | wls | wls-ne | wls-nc | fg | fg-nc | fg-huber | wls-ne avail. | NLOS fraction |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+    lines.append(
+        "| canyon | wls | wls-ne | wls-nc | fg | fg-nc | fg-huber | window | wls-ne avail. | NLOS fraction |"
+    )
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
     for name, seed in SCENES.items():
         rec_dir, res_dir = out / name / "recording", out / name / "results"
         print(f"skyfactor demo: simulating {name} ({args.epochs} epochs, seed {seed}) ...", file=sys.stderr)
@@ -82,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
         lines.append(
             f"| {name} | {_f(mean('wls'))} [{paper['wls']:.2f}] | {_f(mean('wls-ne'))} | "
             f"{_f(mean('wls-nc'))} [{paper['wls-nc']:.2f}] | {_f(mean('fg'))} | {_f(mean('fg-nc'))} | "
-            f"{_f(mean('fg-huber'))} | {_f(meth.get('wls-ne', {}).get('availability'), '{:.1%}')} "
+            f"{_f(mean('fg-huber'))} | {_f(mean('window'))} | "
+            f"{_f(meth.get('wls-ne', {}).get('availability'), '{:.1%}')} "
             f"[{paper['wls-ne_availability']:.1%}] | "
             f"{_f(m.get('satellites', {}).get('nlos_fraction'), '{:.1%}')} [{paper['nlos_fraction']:.1%}] |"
         )
@@ -90,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         if vis:
             lines.append(
                 f"|   visibility accuracy | LOS {_f(vis.get('los_accuracy'), '{:.1%}')} [paper 93.0-96.3%], "
-                f"NLOS {_f(vis.get('nlos_accuracy'), '{:.1%}')} [paper 89.6-95.2%] |||||||"
+                f"NLOS {_f(vis.get('nlos_accuracy'), '{:.1%}')} [paper 89.6-95.2%] ||||||||"
             )
     lines += ["", f"result folders under {out}/ (table.md, metrics.json, epochs.csv, plots); "
               f"total {time.perf_counter() - t_start:.0f} s"]  # fmt: skip

@@ -21,7 +21,14 @@ How the perception is used:
   kept as they are (``nc_uncorrected = "keep"``) or excluded (``"exclude"``);
 - ``fg-nc``: the per-epoch graph with the same corrections and the variance of
   :func:`skyfactor.factors.noise.nlos_variance_m2` (camera confidence, correction sigma, candidate spread);
-  NLOS without a reflector are kept uncorrected with the variance ``uncorrected_nlos_sigma_m^2`` added.
+  NLOS without a reflector are kept uncorrected with the variance ``uncorrected_nlos_sigma_m^2`` added;
+- ``window``: the sliding-window smoother (:func:`skyfactor.estimation.window.solve_window`: pseudorange,
+  Doppler, white-noise-acceleration motion and clock models) with what the recording has: the AHRS heading per
+  epoch (sigma from ``[imu] heading_noise_deg`` plus a bias allowance, :func:`heading_sigma_deg`) and, when the
+  camera classified, the camera's classes with the LiDAR delays (corrected NLOS with the inflated noise of
+  :func:`skyfactor.factors.noise.nlos_variance_m2`; NLOS without a delay left out). It is never dropped for a
+  missing sensor: it runs reduced (GNSS only at the least) and :attr:`MethodResult.note` (``note`` in
+  ``metrics.json``) says which inputs it used.
 """
 
 from __future__ import annotations
@@ -29,22 +36,27 @@ from __future__ import annotations
 import math
 import sys
 import time
+import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import ConfigError
+from ..errors import ConfigError, InputFileError
 from ..estimation.solution import EpochStatus, Solution
+from ..estimation.velocity import HeadingAlignment
 from ..estimation.wls import WlsSettings, solve_wls
 from ..gnss.epoch import MeasurementTable
 from ..gnss.frames import el_az_records
 from ..gnss.rinex_nav import NavData
 from . import metrics as mx
 from .dataset import DatasetConfig, FrameStatus, SensorBag, read_signal_truth, read_truth
+
+if TYPE_CHECKING:
+    from ..estimation.window import HeadingInput, PerceptionInput, WindowSettings
 
 __all__ = [
     "DEFAULT_METHODS",
@@ -55,11 +67,14 @@ __all__ = [
     "RunResult",
     "SkySample",
     "evaluate",
+    "heading_sigma_deg",
     "not_applicable_solution",
     "parse_methods",
     "record_el_az",
     "run_dataset",
     "run_perception",
+    "window_inputs",
+    "window_settings",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -106,6 +121,8 @@ DEFAULT_METHODS: tuple[Method, ...] = (
 
 NEEDS_CAMERA = frozenset({Method.WLS_NE, Method.WLS_NC, Method.FG_NC})
 NEEDS_LIDAR = frozenset({Method.WLS_NC, Method.FG_NC})
+USES_LIDAR = NEEDS_LIDAR | {Method.WINDOW}
+"""Methods for which the perception stage estimates LiDAR delays (``window`` uses them when there are some)."""
 
 
 def parse_methods(text: str | Sequence[str]) -> tuple[Method, ...]:
@@ -141,18 +158,38 @@ class PipelineSettings:
     """Classification rule of :func:`skyfactor.perception.visibility.classify_satellites`."""
     nc_uncorrected: str = "keep"
     """``wls-nc`` with an NLOS satellite without a reflector: ``keep`` (uncorrected) or ``exclude``."""
+    align_heading: bool = True
+    """Remove the AHRS heading bias against the GNSS Doppler course over ground before the camera and LiDAR
+    use the heading (:func:`skyfactor.estimation.velocity.align_heading`)."""
     uncorrected_nlos_sigma_m: float = 30.0
     """``fg-nc``: standard deviation added to an NLOS pseudorange without a reflector [m]."""
     sky_image_samples: int = 4
     """Epochs whose sky image is kept for the result folder's sky-image plots."""
     progress: bool = True
     """Show progress bars on stderr (long runs only)."""
+    window: WindowSettings | None = None
+    """Settings of ``window`` (None: :class:`~skyfactor.estimation.window.WindowSettings`' tuned defaults, see
+    :func:`window_settings`). Its measurement model's systems are always the dataset's."""
+    heading_noise_default_deg: float = 3.0
+    """AHRS heading noise assumed when the dataset gives no ``[imu] heading_noise_deg`` [deg]."""
+    heading_bias_allowance_deg: float = 3.0
+    """Added in quadrature to the heading noise for the AHRS bias and the vehicle's side slip, both of which
+    ``heading_noise_deg`` leaves out [deg] (the simulator draws a bias of +-3 deg)."""
 
     def __post_init__(self) -> None:
         if self.nc_uncorrected not in ("keep", "exclude"):
             raise ConfigError(f"nc_uncorrected must be 'keep' or 'exclude', got {self.nc_uncorrected!r}")
         if not self.uncorrected_nlos_sigma_m >= 0.0:
             raise ConfigError(f"uncorrected_nlos_sigma_m must be >= 0 m, got {self.uncorrected_nlos_sigma_m}")
+        for name in ("heading_noise_default_deg", "heading_bias_allowance_deg"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ConfigError(f"{name} must be a finite number >= 0 deg, got {v}")
+        if self.heading_noise_default_deg == 0.0 and self.heading_bias_allowance_deg == 0.0:
+            raise ConfigError(
+                "heading_noise_default_deg and heading_bias_allowance_deg are both 0: the heading sigma "
+                "would be 0; give at least one a positive value"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (for ``config.json``)."""
@@ -161,7 +198,11 @@ class PipelineSettings:
             "visibility_method": self.visibility_method,
             "nc_uncorrected": self.nc_uncorrected,
             "uncorrected_nlos_sigma_m": self.uncorrected_nlos_sigma_m,
+            "align_heading": self.align_heading,
             "sky_image_samples": self.sky_image_samples,
+            "window": self.window,
+            "heading_noise_default_deg": self.heading_noise_default_deg,
+            "heading_bias_allowance_deg": self.heading_bias_allowance_deg,
         }
 
 
@@ -205,6 +246,14 @@ class Perception:
     """Why there are no LiDAR corrections ('' when :attr:`lidar`)."""
     notes: tuple[str, ...] = ()
     """Warnings of the stage (bag problems)."""
+    heading_rad: FloatArray | None = None
+    """(E,) AHRS heading of each epoch as the bag gives it, clockwise from north [rad] (NaN where none; None:
+    not read). Not the Doppler-aligned heading the camera and LiDAR use: ``window`` takes the raw AHRS as
+    information independent of the GNSS Doppler it already has, its bias covered by the sigma."""
+    heading_sigma_rad: FloatArray | None = None
+    """(E,) standard deviation of :attr:`heading_rad` as a direction of travel [rad] (NaN where no heading)."""
+    heading_note: str = ""
+    """Where the heading and its sigma came from (or why there is none)."""
 
 
 @dataclass(frozen=True)
@@ -237,6 +286,8 @@ class MethodResult:
     """Why not applicable ('' otherwise)."""
     time_s: float
     """Wall time of the estimation [s]."""
+    note: str = ""
+    """How an applicable method ran, e.g. which inputs ``window`` used ('' when there is nothing to say)."""
 
 
 @dataclass(frozen=True)
@@ -346,6 +397,49 @@ def _method_bar(methods: Sequence[Method], enabled: bool) -> Any:
 
 
 # ------------------------------------------------------------------------------------------------ perception
+def _imu_heading_noise_deg(config: DatasetConfig) -> float | None:
+    """``[imu] heading_noise_deg`` of the dataset file (None when absent).
+
+    :class:`~skyfactor.experiments.dataset.ImuConfig` does not carry this informational key, so it is read
+    from the file itself; a value that is not a number >= 0 is an input error.
+    """
+    try:
+        doc = tomllib.loads(config.source.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError):  # a config built in code, or a file gone since loading
+        return None
+    imu = doc.get("imu")
+    if not isinstance(imu, dict) or "heading_noise_deg" not in imu:
+        return None
+    v = imu["heading_noise_deg"]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v >= 0.0):
+        lines = config.source.read_text(encoding="utf-8").splitlines()
+        line = next((i for i, t in enumerate(lines, 1) if t.strip().startswith("heading_noise_deg")), None)
+        raise InputFileError(
+            config.source, f"[imu] heading_noise_deg: must be a number >= 0 [deg], got {v!r}", line=line
+        )
+    return float(v)
+
+
+def heading_sigma_deg(
+    config: DatasetConfig, settings: PipelineSettings = PipelineSettings()
+) -> tuple[float, str]:
+    """Standard deviation [deg] of the AHRS heading as a direction of travel, and where it came from.
+
+    ``sigma = sqrt(noise^2 + allowance^2)``: ``noise`` the dataset's ``[imu] heading_noise_deg`` (else
+    ``settings.heading_noise_default_deg``), ``allowance`` ``settings.heading_bias_allowance_deg`` for the
+    AHRS bias and side slip the noise figure leaves out.
+    """
+    noise = _imu_heading_noise_deg(config)
+    if noise is None:
+        noise = settings.heading_noise_default_deg
+        src = f"default noise {noise:g} (no [imu] heading_noise_deg)"
+    else:
+        src = f"[imu] heading_noise_deg {noise:g}"
+    allowance = settings.heading_bias_allowance_deg
+    sigma = math.hypot(noise, allowance)
+    return sigma, f"sigma {sigma:.2f} deg = {src} (+) bias allowance {allowance:g}"
+
+
 def _empty_perception(
     table: MeasurementTable,
     el: FloatArray,
@@ -376,7 +470,32 @@ def _empty_perception(
         camera_reason=reason,
         lidar_reason=reason,
         notes=notes,
+        heading_rad=np.full(e, np.nan),
+        heading_sigma_rad=np.full(e, np.nan),
+        heading_note=f"no AHRS heading: {reason}",
     )
+
+
+def aligned_heading(
+    table: MeasurementTable,
+    p_ref_ecef_m: FloatArray,
+    ahrs_heading_rad: npt.ArrayLike,
+    wls_settings: WlsSettings,
+) -> HeadingAlignment:
+    """The AHRS heading with its bias removed against the Doppler course over ground at ``p_ref_ecef_m``."""
+    from ..estimation.velocity import (
+        VelocitySettings,
+        align_heading,
+        course_from_velocity,
+        solve_doppler_velocity,
+    )
+
+    vs = VelocitySettings(systems=tuple(wls_settings.systems), elev_mask_rad=wls_settings.elev_mask_rad)
+    vel = solve_doppler_velocity(table, p_ref_ecef_m, vs)
+    course, speed = course_from_velocity(vel.v_enu_mps)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        course_sigma = vel.sigma_v_mps / speed
+    return align_heading(np.asarray(ahrs_heading_rad, dtype=np.float64), course, speed, course_sigma)
 
 
 def run_perception(
@@ -408,6 +527,7 @@ def run_perception(
         from ..factors.noise import candidate_delay_spread_m
         from ..perception.lidar import extract_facades
         from ..perception.nlos_delay import estimate_reflections
+        from ..perception.sky import sky_settings_for
         from ..perception.visibility import classify_satellites
     except ImportError as exc:
         return _empty_perception(
@@ -427,6 +547,7 @@ def run_perception(
     notes_ep: list[str] = []
     samples: list[SkySample] = []
     cam = config.camera
+    sky_settings = sky_settings_for(cam.sky_model) if cam is not None else None
     n_cam = n_scan_tried = n_scan_failed = 0
     scans_matched = False
     with SensorBag(config, table.week, table.tow_s) as bag:
@@ -449,13 +570,19 @@ def run_perception(
             want = {ok_images[int(j)] for j in np.linspace(0, len(ok_images) - 1, k).round().astype(int)}
         antenna = None if config.antenna_body_m is None else np.array(config.antenna_body_m)
         t_body_lidar = config.lidar.matrix
+        aligned = (
+            aligned_heading(table, p_ref_ecef_m, ix.heading_rad, wls_settings)
+            if settings.align_heading
+            else None
+        )
         for i in _progress(range(e), e, "perception", settings.progress):
             fr = bag.frame(i, image=cam is not None, scan=need_lidar)
+            hd_i = float(aligned.heading_rad[i]) if aligned is not None else fr.heading_rad
             s = slice(int(table.epoch_start[i]), int(table.epoch_start[i + 1]))
             rec = np.arange(s.start, s.stop)[in_view[s]]
             image_state, scan_state = fr.image_status.value, fr.scan_status.value
             extra: list[str] = []
-            heading_ok = math.isfinite(fr.heading_rad)
+            heading_ok = math.isfinite(hd_i)
             if need_lidar and bag.index.scan_status[i] is FrameStatus.OK:
                 n_scan_tried += 1
                 n_scan_failed += fr.scan is None
@@ -470,8 +597,8 @@ def run_perception(
                             )
                         model = cam.model.scaled(w, h)
                     call = classify_satellites(
-                        fr.image, model, el[rec], az[rec], fr.heading_rad, mount=cam.mount,
-                        method=settings.visibility_method,
+                        fr.image, model, el[rec], az[rec], hd_i, mount=cam.mount,
+                        method=settings.visibility_method, sky_settings=sky_settings,
                     )  # fmt: skip
                     cls[rec] = call.cls
                     conf[rec] = call.confidence
@@ -487,7 +614,7 @@ def run_perception(
                 try:
                     fs = extract_facades(fr.scan, t_body_lidar)
                     ests = estimate_reflections(
-                        fs, el[nl], az[nl], fr.heading_rad, antenna, sats=[str(x) for x in table.sat[nl]]
+                        fs, el[nl], az[nl], hd_i, antenna, sats=[str(x) for x in table.sat[nl]]
                     )
                     for r, est in zip(nl, ests, strict=True):
                         if est.ok:
@@ -510,6 +637,17 @@ def run_perception(
         cam_reason = "the dataset has no [camera] model"
     elif n_cam == 0:
         cam_reason = "no epoch had a usable sky image and heading"
+    heading = np.asarray(ix.heading_rad, dtype=np.float64).copy()
+    n_heading = int(np.isfinite(heading).sum())
+    if n_heading:
+        sigma_deg, how = heading_sigma_deg(config, settings)
+        heading_sigma = np.where(np.isfinite(heading), math.radians(sigma_deg), np.nan)
+        heading_note = f"AHRS heading on {n_heading}/{e} epochs, {how}"
+    else:
+        heading_sigma = np.full(e, np.nan)
+        heading_note = (
+            f"no AHRS heading ({config.topics.imu}) within {config.sensors.imu_tolerance_s:g} s of any epoch"
+        )
     lidar_ok = scans_matched and (n_scan_tried == 0 or n_scan_failed < n_scan_tried)
     lidar_reason = ""
     if not scans_matched:
@@ -536,6 +674,9 @@ def run_perception(
             camera_reason=cam_reason,
             lidar_reason=lidar_reason,
             notes=notes,
+            heading_rad=heading,
+            heading_sigma_rad=heading_sigma,
+            heading_note=heading_note,
         ),
         tuple(samples),
     )
@@ -559,6 +700,90 @@ def _fde(table: MeasurementTable, nav: NavData, ws: WlsSettings) -> Solution:
     )
 
 
+def window_settings(settings: PipelineSettings, ws: WlsSettings) -> WindowSettings:
+    """The settings ``window`` runs with.
+
+    ``settings.window`` when given, else :class:`~skyfactor.estimation.window.WindowSettings`' defaults with
+    the pipeline's measurement model ``ws`` (systems, masks, atmosphere) but the window's own weighting (C/N0 +
+    elevation, which its defaults were tuned with: the same as ``skyfactor spp --estimator window --weighting
+    cn0-elevation``). The systems are always ``ws.systems`` (the measurement table's clock columns).
+    """
+    from ..estimation.window import WindowSettings
+
+    if settings.window is None:
+        base = WindowSettings()
+        return replace(base, wls=replace(ws, weighting=base.wls.weighting))
+    return replace(settings.window, wls=replace(settings.window.wls, systems=tuple(ws.systems)))
+
+
+def window_inputs(
+    table: MeasurementTable, perception: Perception
+) -> tuple[HeadingInput | None, PerceptionInput | None]:
+    """The sensor inputs of ``window`` from the perception stage (None where the recording has none).
+
+    Heading: the AHRS heading per epoch and its sigma (NaN where missing), None when no epoch has one.
+    Perception: when the camera classified, its classes and confidences with the LiDAR delays (NaN where none:
+    the window leaves those NLOS records out); the window's ``delay_sigma_m`` is the ``s_d`` of the NLOS noise
+    model, i.e. :attr:`Perception.delay_spread_m` (as ``fg-nc`` uses it).
+    """
+    from ..estimation.window import HeadingInput, PerceptionInput
+
+    heading = None
+    h, hs = perception.heading_rad, perception.heading_sigma_rad
+    if h is not None and hs is not None and h.shape == (table.n_epochs,) and np.any(np.isfinite(h)):
+        heading = HeadingInput(heading_rad=h, sigma_rad=np.where(np.isfinite(h), hs, np.nan))
+    pin = None
+    if perception.camera:
+        pin = PerceptionInput(
+            cls=perception.cls,
+            confidence=perception.confidence,
+            delay_m=perception.delay_m,
+            delay_sigma_m=perception.delay_spread_m,
+        )
+    return heading, pin
+
+
+def _solve_window(
+    table: MeasurementTable, nav: NavData, ws: WlsSettings, perception: Perception, settings: PipelineSettings
+) -> tuple[Solution, str]:
+    """``window`` with every input the recording has, and a note that says which ones it used."""
+    from ..estimation.window import run_window
+
+    wset = window_settings(settings, ws)
+    heading, pin = window_inputs(table, perception)
+    res = run_window(table, nav.iono_gps, wset, iono_bds=nav.iono_bds, heading=heading, perception=pin)
+    sol = res.solution
+    gnss = ["pseudorange"]
+    n_dop = int(np.sum(sol.used & np.isfinite(table.dop_hz)))
+    if not wset.doppler:
+        gnss.append("no Doppler (off in the settings)")
+    elif n_dop == 0:
+        gnss.append("no Doppler (none in the observations)")
+    else:
+        gnss.append("Doppler")
+    gnss.append("motion")
+    parts = [" + ".join(gnss)]
+    if heading is None:
+        parts.append(perception.heading_note or "no AHRS heading")
+    else:
+        parts.append(
+            f"heading factor on {int(res.heading_used.sum())} epochs (off below {wset.heading_min_speed_mps:g} "
+            f"m/s): {perception.heading_note}"
+        )
+    if pin is None:
+        parts.append(f"no camera: {perception.camera_reason}")
+    else:
+        nlos = perception.in_view & (perception.cls == NLOS)
+        n_corr = int(np.sum(nlos & np.isfinite(perception.delay_m)))
+        lidar = "" if perception.lidar else f" (no LiDAR: {perception.lidar_reason})"
+        parts.append(
+            f"camera: {int(nlos.sum())} NLOS records, {n_corr} corrected by LiDAR delays, "
+            f"{int(nlos.sum()) - n_corr} without a delay left out{lidar}"
+        )
+    mode = "GNSS only" if heading is None and pin is None else "with sensors"
+    return sol, f"{mode}: " + "; ".join(parts)
+
+
 def solve_method(
     method: Method,
     table: MeasurementTable,
@@ -567,8 +792,32 @@ def solve_method(
     perception: Perception,
     reference: Solution | None,
     settings: PipelineSettings = PipelineSettings(),
+) -> tuple[Solution, str, str]:
+    """The solution of one method, '' and its note (or a not-applicable solution, the reason and '').
+
+    ``window`` always applies (it runs with whatever inputs there are); its note says which it used.
+    """
+    if method is Method.WINDOW:
+        try:
+            sol, note = _solve_window(table, nav, ws, perception, settings)
+        except ImportError as exc:
+            why = f"estimator not available: {exc}"
+            return not_applicable_solution(table, method.value, ws.systems, why), why, ""
+        return sol, "", note
+    sol, why = _solve_snapshot(method, table, nav, ws, perception, reference, settings)
+    return sol, why, ""
+
+
+def _solve_snapshot(
+    method: Method,
+    table: MeasurementTable,
+    nav: NavData,
+    ws: WlsSettings,
+    perception: Perception,
+    reference: Solution | None,
+    settings: PipelineSettings,
 ) -> tuple[Solution, str]:
-    """The solution of one method and '' (or a not-applicable solution and the reason)."""
+    """The per-epoch methods (WLS and graphs): the solution and '' (or a not-applicable one and the reason)."""
     name = method.value
     if method in NEEDS_CAMERA and not perception.camera:
         return not_applicable_solution(
@@ -625,8 +874,6 @@ def solve_method(
             return _graph(table, nav, ws, "none", name, pr_offset_m=offset, var_extra_m2=extra), ""
         if method is Method.WLS_FDE:
             return _fde(table, nav, ws), ""
-        if method is Method.WINDOW:
-            raise ImportError("the sliding-window estimator is not available in this build")
     except ImportError as exc:
         why = f"estimator not available: {exc}"
         return not_applicable_solution(table, name, ws.systems, why), why
@@ -682,6 +929,8 @@ def evaluate(
                 "status": "not_applicable",
                 "reason": r.reason,
             }
+        elif r.note:
+            entry["note"] = r.note
         methods[name] = entry
     doc: dict[str, Any] = {
         "dataset": config.name,
@@ -740,11 +989,13 @@ def run_dataset(config: DatasetConfig, settings: PipelineSettings = PipelineSett
     t2 = time.perf_counter()
     perception, samples = run_perception(
         table, _filled_positions(reference), config, ws, settings,
-        need_lidar=any(m in NEEDS_LIDAR for m in settings.methods),
+        need_lidar=any(m in USES_LIDAR for m in settings.methods),
     )  # fmt: skip
     t_perc = time.perf_counter() - t2
     warnings += list(perception.notes)
 
+    if Method.WINDOW in settings.methods:  # the folder's config.json records what the window ran with
+        settings = replace(settings, window=window_settings(settings, ws))
     results: dict[str, MethodResult] = {}
     est_time: dict[str, float] = {}
     bar = _method_bar(settings.methods, settings.progress and table.n_epochs >= 50)
@@ -752,9 +1003,9 @@ def run_dataset(config: DatasetConfig, settings: PipelineSettings = PipelineSett
         if bar is not None:
             bar.set_postfix_str(method.value)
         t3 = time.perf_counter()
-        sol, why = solve_method(method, table, nav, ws, perception, reference, settings)
+        sol, why, note = solve_method(method, table, nav, ws, perception, reference, settings)
         dt = time.perf_counter() - t3 + (t_ref if method is Method.WLS else 0.0)
-        results[method.value] = MethodResult(method, sol, not why, why, dt)
+        results[method.value] = MethodResult(method, sol, not why, why, dt, note)
         est_time[method.value] = dt
         if bar is not None:
             bar.update(1)

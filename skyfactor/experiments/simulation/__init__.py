@@ -12,7 +12,7 @@ GPSA/GPSB and BDSA/BDSB both holding the coefficients used), ``sensors.bag`` (RO
 ``/camera/image_color/compressed`` CompressedImage JPEG, ``/velodyne_points`` PointCloud2 with x, y, z,
 intensity float32 and ring uint16 at offsets 0/4/8/12/16, point step 18, ``/imu/data`` Imu at 100 Hz;
 header stamps UTC unix time), ``truth/trajectory.csv`` and ``truth/signals.csv`` (ARCHITECTURE.md columns;
-``reflector`` is a facade id ``B<building>F<edge>``), ``dataset.toml``.
+``reflector`` is a facade id ``B<building>F<edge>``, ``first+last`` for a two-bounce path), ``dataset.toml``.
 
 ``dataset.toml`` keys written
 -----------------------------

@@ -47,7 +47,7 @@ class GnssRecording:
     extra_m: FloatArray
     """(M,) true excess path of the received signal [m]."""
     facade_id: npt.NDArray[np.str_]
-    """(M,) reflecting facade id or ''."""
+    """(M,) reflecting facade id or ''; a two-bounce path is written ``first+last`` (e.g. ``B004F1+B003F0``)."""
     cn0_dbhz: FloatArray
     """(M,) C/N0 [dB-Hz] (NaN if not received)."""
     el_rad: FloatArray
@@ -126,12 +126,13 @@ def simulate_gnss(
         cls = np.where(tracked, sig.cls, int(SignalClass.BLOCKED))
         nan = np.full(cls.shape[0], np.nan)
         rec = cls != int(SignalClass.BLOCKED)
+        ids = model.world.facades.ids
         facade_ids = np.array(
             [
-                model.world.facades.ids[f] if (f >= 0 and r) else ""
-                for f, r in zip(sig.facade, rec, strict=True)
+                ("" if f1 < 0 else f"{ids[f1]}+") + ids[f] if (f >= 0 and r) else ""
+                for f, f1, r in zip(sig.facade, sig.first_facade, rec, strict=True)
             ],
-            dtype="<U12",
+            dtype="<U16",
         )
         cols: dict[str, npt.NDArray[np.generic]] = {
             "epoch_index": np.full(cls.shape[0], k, dtype=np.int64),
@@ -161,7 +162,7 @@ def simulate_gnss(
         sat=cat["sat"].astype("<U3"),
         cls=cat["cls"].astype(np.int64),
         extra_m=cat["extra_m"].astype(np.float64),
-        facade_id=cat["facade_id"].astype("<U12"),
+        facade_id=cat["facade_id"].astype("<U16"),
         cn0_dbhz=cat["cn0_dbhz"].astype(np.float64),
         el_rad=cat["el_rad"].astype(np.float64),
         az_rad=cat["az_rad"].astype(np.float64),

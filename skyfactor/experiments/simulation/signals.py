@@ -90,7 +90,9 @@ class EpochSignals:
     extra_rate_mps: FloatArray
     """(S,) time derivative of ``extra_m`` [m/s]."""
     facade: IntArray
-    """(S,) reflecting facade index or -1."""
+    """(S,) reflecting facade index or -1 (of a two-bounce path: the last bounce, seen from the antenna)."""
+    first_facade: IntArray
+    """(S,) first bounce of a two-bounce path (-1 for a single reflection, LOS or blocked)."""
     loss_db: FloatArray
     """(S,) reflection loss of the received NLOS path [dB] (0 for LOS)."""
     foliage: BoolArray
@@ -282,6 +284,7 @@ class SignalModel:
             extra_m=extra,
             extra_rate_mps=extra_rate,
             facade=facade,
+            first_facade=second,
             loss_db=loss_db,
             foliage=foliage,
             el_rad=el,
