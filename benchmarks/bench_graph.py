@@ -2,9 +2,12 @@
 
     .venv/bin/python benchmarks/bench_graph.py [--runs 5] [--robust]
 
-Loads once, then times the solve only (medians of ``--runs`` runs): WLS, the per-epoch graph (``fg``), and with
-``--robust`` also ``wls-fde``, ``fg-huber``, ``fg-dcs``. Checks graph vs WLS on every epoch with both weighting
-models (position 1e-6 m, covariance 1e-9 relative) and prints the horizontal RMS against the truth file.
+Loads once, then times the solve only (medians of ``--runs`` runs, interleaved): WLS, the per-epoch graph
+(``fg``, default settings: WLS starts, whose time is included), the graph from previous-solution starts
+(``fg/prev``), and with ``--robust`` also ``wls-fde``, ``fg-huber``, ``fg-dcs``. Checks both graphs against WLS
+on every epoch with both weighting models (position 1e-6 m, covariance 1e-9 relative) and prints the
+horizontal RMS against the truth file. Other jobs may share the cores: the load average and the ratio of graph
+to WLS time are printed beside the rates.
 """
 
 from __future__ import annotations
@@ -15,11 +18,12 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from skyfactor.estimation.graph import GraphSettings, RobustKernel, solve_graph
+from skyfactor.estimation.graph import GraphSettings, GraphStart, RobustKernel, solve_graph
 from skyfactor.estimation.raim import FdeSettings, solve_wls_fde
 from skyfactor.estimation.solution import Solution
 from skyfactor.estimation.wls import WlsSettings, solve_wls
@@ -51,14 +55,25 @@ def horizontal_errors_m(sol: Solution, truth: np.ndarray) -> tuple[np.ndarray, i
     return np.asarray(errs), n_truth
 
 
-def timed(f: Callable[[], Solution], runs: int) -> tuple[Solution, float]:
-    times = []
-    sol = f()
+def timed(fs: dict[str, Callable[[], Solution]], runs: int) -> tuple[dict[str, Solution], dict[str, float]]:
+    """Solutions and median solve times [s] of ``fs``, run interleaved (so that a change of load hits all)."""
+    sols = {name: f() for name, f in fs.items()}
+    times: dict[str, list[float]] = {name: [] for name in fs}
     for _ in range(runs):
-        t0 = time.perf_counter()
-        sol = f()
-        times.append(time.perf_counter() - t0)
-    return sol, statistics.median(times)
+        for name, f in fs.items():
+            t0 = time.perf_counter()
+            f()
+            times[name].append(time.perf_counter() - t0)
+    return sols, {name: statistics.median(t) for name, t in times.items()}
+
+
+def agreement(a: Solution, b: Solution) -> tuple[bool, float, float]:
+    """Statuses equal, max position difference [m] and max relative covariance difference over common ok."""
+    ok = a.ok & b.ok
+    d = np.linalg.norm(a.p_ecef_m[ok] - b.p_ecef_m[ok], axis=1)
+    scale = np.abs(a.cov_ecef_m2[ok]).max(axis=(1, 2))
+    rel = np.abs(a.cov_ecef_m2[ok] - b.cov_ecef_m2[ok]).max(axis=(1, 2)) / scale
+    return bool(np.all(a.status == b.status)), float(d.max()), float(rel.max())
 
 
 def main() -> int:
@@ -74,39 +89,52 @@ def main() -> int:
     )
     truth = np.loadtxt(HK / "groundTruth_TST.csv", delimiter=",")
     n_ep = table.n_epochs
-    kw = {"iono_bds": nav.iono_bds}
+    bds = nav.iono_bds
     print(f"HK 2019: {n_ep} epochs, {table.sat.size} records; medians of {args.runs} runs (solve only)")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     for wname in ("rtklib", "cn0-elevation"):
         ws = WlsSettings(weighting=weighting_from_name(wname))
-        wls, t_w = timed(lambda ws=ws: solve_wls(table, nav.iono_gps, ws, **kw), args.runs)
-        fg, t_g = timed(
-            lambda ws=ws: solve_graph(table, nav.iono_gps, GraphSettings(wls=ws), **kw), args.runs
+        fg_default, fg_prev = GraphSettings(wls=ws), GraphSettings(wls=ws, start=GraphStart.PREVIOUS)
+        sols, t = timed(
+            {
+                "wls": partial(solve_wls, table, nav.iono_gps, ws, iono_bds=bds),
+                "fg": partial(solve_graph, table, nav.iono_gps, fg_default, iono_bds=bds),
+                "fg/prev": partial(solve_graph, table, nav.iono_gps, fg_prev, iono_bds=bds),
+            },
+            args.runs,
         )
-        ok = wls.ok & fg.ok
-        d = np.linalg.norm(wls.p_ecef_m[ok] - fg.p_ecef_m[ok], axis=1)
-        scale = np.abs(wls.cov_ecef_m2[ok]).max(axis=(1, 2))
-        rel = np.abs(wls.cov_ecef_m2[ok] - fg.cov_ecef_m2[ok]).max(axis=(1, 2)) / scale
-        same = bool(np.all(wls.status == fg.status))
-        print(
-            f"[{wname}] wls {n_ep / t_w:8.0f} epochs/s | fg {n_ep / t_g:6.0f} epochs/s "
-            f"(mean {fg.n_iter[fg.ok].mean():.2f} iterations) | statuses equal: {same} | "
-            f"max |dp| {d.max():.2e} m | max rel cov {rel.max():.2e}"
-        )
+        print(f"[{wname}] wls {n_ep / t['wls']:6.0f} epochs/s")
+        for name in ("fg", "fg/prev"):
+            fg = sols[name]
+            same, dp, rel = agreement(sols["wls"], fg)
+            print(
+                f"[{wname}] {name:7s} {n_ep / t[name]:6.0f} epochs/s ({t[name] / t['wls']:.2f} x WLS time, "
+                f"mean {fg.n_iter[fg.ok].mean():.2f} iterations) | statuses equal: {same} | "
+                f"max |dp| {dp:.2e} m | max rel cov {rel:.2e}"
+            )
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     methods: list[tuple[str, Callable[[], Solution]]] = [
-        ("wls", lambda: solve_wls(table, nav.iono_gps, WlsSettings(), **kw)),
-        ("fg", lambda: solve_graph(table, nav.iono_gps, GraphSettings(), **kw)),
+        ("wls", lambda: solve_wls(table, nav.iono_gps, WlsSettings(), iono_bds=bds)),
+        ("fg", lambda: solve_graph(table, nav.iono_gps, GraphSettings(), iono_bds=bds)),
     ]
     if args.robust:
         methods += [
-            ("wls-fde", lambda: solve_wls_fde(table, nav.iono_gps, FdeSettings(), **kw)),
-            ("wls-fde3", lambda: solve_wls_fde(table, nav.iono_gps, FdeSettings(max_exclusions=3), **kw)),
+            ("wls-fde", lambda: solve_wls_fde(table, nav.iono_gps, FdeSettings(), iono_bds=bds)),
+            (
+                "wls-fde3",
+                lambda: solve_wls_fde(table, nav.iono_gps, FdeSettings(max_exclusions=3), iono_bds=bds),
+            ),
             (
                 "fg-huber",
-                lambda: solve_graph(table, nav.iono_gps, GraphSettings(kernel=RobustKernel.HUBER), **kw),
+                lambda: solve_graph(
+                    table, nav.iono_gps, GraphSettings(kernel=RobustKernel.HUBER), iono_bds=bds
+                ),
             ),
             (
                 "fg-dcs",
-                lambda: solve_graph(table, nav.iono_gps, GraphSettings(kernel=RobustKernel.DCS), **kw),
+                lambda: solve_graph(
+                    table, nav.iono_gps, GraphSettings(kernel=RobustKernel.DCS), iono_bds=bds
+                ),
             ),
         ]
     print("horizontal error against truth (rtklib weighting; RTKLIB: RMS 24.0 m, p95 44.1 m)")

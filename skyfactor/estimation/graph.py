@@ -10,19 +10,26 @@ atmosphere, the variances and the elevation mask depend on the position, so they
 
 With the plain Gaussian kernel this is WLS's Gauss-Newton iteration with the same rules (RTKLIB's: at least
 3 + K satellites, GDOP <= max_gdop, chi-square reported), so it reaches the same fixed point; the covariance
-is the marginal of the position from ``gtsam.Marginals`` on the last linearisation (WLS reports the inverse of
-its last normal matrix). With a robust kernel (``fg-huber``, ``fg-cauchy``, ``fg-dcs``, ``fg-gm``), the first
-iterations are plain until ``|dx| < robust_start_m``, then GTSAM's ``noiseModel.Robust`` reweights (IRLS).
+is GTSAM's marginal of the position on the last linearisation (WLS reports the inverse of its last normal
+matrix). With a robust kernel (``fg-huber``, ``fg-cauchy``, ``fg-dcs``, ``fg-gm``), the first iterations are
+plain until ``|dx| < robust_start_m``, then GTSAM's ``noiseModel.Robust`` reweights (IRLS).
 
-Initial estimate: the last solution before the current batch of epochs (``batch_epochs`` epochs are iterated
-in lockstep so that the atmosphere of the whole batch is evaluated in one vectorised call; ``batch_epochs =
-1`` is the strict previous-epoch warm start). Without any previous solution the start is the Earth's centre
-with no atmosphere in the first iteration, RTKLIB's cold start.
+Initial estimate (:class:`GraphStart`): by default each epoch's WLS solution, from which the first step is
+already below ``tol_m`` (one linearisation per epoch when the graph and WLS agree, and more where they do not);
+or the last graph solution before the current batch, extrapolated. Without any solution the start is the
+Earth's centre with no atmosphere in the first iteration, RTKLIB's cold start.
+
+Speed: the ``batch_epochs`` epochs of a batch are iterated in lockstep. Per iteration, their records are
+evaluated in one vectorised call, their factors share one :class:`~skyfactor.factors.PseudorangeBlock` (the
+measurement equation evaluated once for the batch; the factor callbacks only index rows), and they form one
+``NonlinearFactorGraph`` in which each epoch is a separate connected component: one ``linearize``, one
+multifrontal elimination, whose Bayes tree gives both the step and the marginal covariances.
 """
 
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,11 +39,12 @@ import numpy.typing as npt
 from ..errors import ConfigError
 from ..factors.pseudorange import PseudorangeBlock, clock_key, position_key
 from ..gnss.epoch import MeasurementTable
+from ..gnss.frames import ecef_to_llh
 from ._records import evaluate_records
 from .solution import EpochStatus, Solution
-from .wls import WlsSettings, usable_records, validated_solution
+from .wls import WlsSettings, solve_wls, usable_records, validated_solution
 
-__all__ = ["GraphOptimizer", "GraphSettings", "RobustKernel", "solve_graph"]
+__all__ = ["GraphOptimizer", "GraphSettings", "GraphStart", "RobustKernel", "solve_graph"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -50,6 +58,17 @@ class GraphOptimizer(enum.Enum):
     """``gtsam.LevenbergMarquardtOptimizer`` to its own convergence on each frozen graph. It accepts a step only
     when the cost decreases, which round-off hides within ~1e-5 m of the optimum: use it for robustness far from
     the solution, not for exactness."""
+
+
+class GraphStart(enum.Enum):
+    """Initial estimate of each epoch's iteration."""
+
+    WLS = "wls"
+    """The epoch's WLS solution (same settings, exclusions, offsets and extra variances): the same equations,
+    so the first Gauss-Newton step is ~rho tol_m and one iteration usually meets the stopping rule. Epochs WLS
+    did not solve start as ``PREVIOUS``."""
+    PREVIOUS = "previous"
+    """The last graph solution before the batch, extrapolated (see ``batch_epochs``, ``extrapolate_s``)."""
 
 
 class RobustKernel(enum.Enum):
@@ -102,8 +121,11 @@ class GraphSettings:
     """Freezes (iterations) per epoch at most; an epoch not converged by then is ``diverged``."""
     robust_start_m: float = 1.0
     """Robust kernels are switched on once a plain step has ``|dx| < robust_start_m`` [m]."""
+    start: GraphStart = GraphStart.WLS
+    """Initial estimate of each epoch (the fixed point does not depend on it, the iteration count does)."""
     batch_epochs: int = 16
-    """Epochs iterated in lockstep, warm-started from the last solution before the batch (1: strict)."""
+    """Epochs iterated in lockstep (one graph, one elimination per iteration); with ``PREVIOUS`` starts they
+    are warm-started from the last solution before the batch (1: strict previous-epoch start)."""
     extrapolate_s: float = 3.0
     """Start from the last two solutions extrapolated at constant rate (position and clocks) when they are at
     most this far apart in time [s] and the epoch at most this far after them (0: the last solution as is)."""
@@ -113,6 +135,8 @@ class GraphSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.optimizer, GraphOptimizer):
             raise ConfigError(f"optimizer must be a GraphOptimizer, got {self.optimizer!r}")
+        if not isinstance(self.start, GraphStart):
+            raise ConfigError(f"start must be a GraphStart, got {self.start!r}")
         if not isinstance(self.kernel, RobustKernel):
             raise ConfigError(f"kernel must be a RobustKernel, got {self.kernel!r}")
         if self.kernel_param is not None and not self.kernel_param > 0.0:
@@ -165,7 +189,8 @@ def solve_graph(
 
     ``exclude`` (M,) records to leave out; ``pr_offset_m`` (M,) subtracted from the pseudoranges (e.g.
     estimated NLOS delays); ``var_extra_m2`` (M,) added to the variances; ``estimator`` overrides the method
-    name (default :attr:`GraphSettings.estimator_name`).
+    name (default :attr:`GraphSettings.estimator_name`). With ``settings.start = GraphStart.WLS`` the WLS
+    solutions of the same inputs are computed first, as starts; ``Solution.n_iter`` counts graph iterations.
     """
     import gtsam
 
@@ -207,9 +232,6 @@ def solve_graph(
 
     robust = settings.kernel is not RobustKernel.NONE
     m_est: Any = m_estimator(settings.kernel, settings.kernel_value) if robust else None
-    key_x = position_key(0)
-    key_clk = [clock_key(s, 0) for s in systems]
-    key_clk_arr = np.array(key_clk, dtype=np.int64)
     lm_params = None
     if settings.optimizer is GraphOptimizer.LEVENBERG_MARQUARDT:
         lm_params = gtsam.LevenbergMarquardtParams()
@@ -217,8 +239,6 @@ def solve_graph(
         lm_params.setRelativeErrorTol(1e-14)
         lm_params.setAbsoluteErrorTol(1e-14)
         lm_params.setErrorTol(0.0)
-    isotropic = gtsam.noiseModel.Isotropic.Sigma
-    robust_create = gtsam.noiseModel.Robust.Create
     tol = settings.tol_m
     robust_tol = settings.robust_tol_m
     last_x: FloatArray | None = None
@@ -226,14 +246,26 @@ def solve_graph(
     t_ep = table.week.astype(np.float64) * 604800.0 + table.tow_s
     last_t = prev_t = 0.0
 
+    x0_wls: FloatArray | None = None
+    if settings.start is GraphStart.WLS:
+        x0_wls = _wls_start(
+            table, iono_gps, ws, iono_bds=iono_bds, exclude=exclude, pr_offset_m=pr_offset_m,
+            var_extra_m2=var_extra_m2,
+        )  # fmt: skip
+
     b_ep = settings.batch_epochs
+    clk = [[clock_key(s, g) for s in systems] for g in range(b_ep)]
+    keys = _BatchKeys(
+        pos=[position_key(g) for g in range(b_ep)], clk=clk, clk_array=np.array(clk, dtype=np.int64)
+    )
     for c0 in range(0, n_ep, b_ep):
         c1 = min(c0 + b_ep, n_ep)
+        n_b = c1 - c0
         active = ~no_meas[c0:c1]
         if not np.any(active):
             continue
-        x = np.zeros((c1 - c0, nx))
-        cold = last_x is None
+        x = np.zeros((n_b, nx))
+        cold = np.full(n_b, last_x is None)  # RTKLIB's cold start: no atmosphere in the first iteration
         if last_x is not None:
             x[:] = last_x
             lead = t_ep[c0:c1] - last_t
@@ -241,38 +273,31 @@ def solve_graph(
                 near = lead <= settings.extrapolate_s
                 rate = (last_x - prev_x) / (last_t - prev_t)
                 x[near] += lead[near, None] * rate
-        robust_on = np.zeros(c1 - c0, dtype=bool)
+        if x0_wls is not None:
+            has_wls = np.isfinite(x0_wls[c0:c1, 0])
+            x[has_wls] = x0_wls[c0:c1][has_wls]
+            cold &= ~has_wls
+        robust_on = np.zeros(n_b, dtype=bool)
         r0, r1 = int(table.epoch_start[c0]), int(table.epoch_start[c1])
         for it in range(settings.max_iter):
             if not np.any(active):
                 break
             rec = r0 + np.flatnonzero(active[ep[r0:r1] - c0] & base_ok[r0:r1])
             e_loc = ep[rec] - c0
-            p_rx = x[e_loc, :3]
-            with_atm = not cold or it > 0 or ws.atmosphere_first_iteration
-            ev = evaluate_records(
-                p_rx,
-                p_sv[rec],
-                tow_rec[rec],
-                table.system[rec],
-                table.freq_hz[rec],
-                table.cn0_dbhz[rec],
-                var_eph[rec],
-                iono_gps=iono_gps,
-                iono_bds=iono_bds,
-                atmosphere=ws.atmosphere,
-                weighting=ws.weighting,
-                with_atmosphere=with_atm,
+            llh = np.zeros((n_b, 3))
+            llh[active] = ecef_to_llh(x[active, :3])
+            with_atm = (~cold | (it > 0) | ws.atmosphere_first_iteration)[e_loc]
+            el, az, delay, var = _evaluate(
+                table, ws, rec, x[e_loc, :3], llh[e_loc], with_atm, iono_gps, iono_bds, p_sv, tow_rec, var_eph
             )
-            use = ev.el_rad >= ws.elev_mask_rad
+            use = el >= ws.elev_mask_rad
             rec, e_loc = rec[use], e_loc[use]
-            el, az, delay = ev.el_rad[use], ev.az_rad[use], ev.delay_m[use]
-            var = ev.var_m2[use]
+            el, az, delay, var = el[use], az[use], delay[use], var[use]
             if var_add is not None:
                 var = var + var_add[rec]
             scol = sys_col[rec]
-            n_used = np.bincount(e_loc, minlength=c1 - c0)
-            present = np.zeros((c1 - c0, k_sys), dtype=bool)
+            n_used = np.bincount(e_loc, minlength=n_b)
+            present = np.zeros((n_b, k_sys), dtype=bool)
             present[e_loc, scol] = True
             k_present = present.sum(axis=1)
             lack = active & (n_used < 3 + k_present)
@@ -280,90 +305,74 @@ def solve_graph(
                 status[c0 + il] = EpochStatus.TOO_FEW_SATS.value
                 reason[c0 + il] = f"{n_used[il]} satellites for {3 + k_present[il]} unknowns"
             active &= ~lack
-            bounds = np.searchsorted(e_loc, np.arange(c1 - c0 + 1)).tolist()
-            # Gather once per iteration; each epoch below takes views.
-            pr_r, psv_r, dts_r = pr[rec], p_sv[rec], dts[rec]
-            sigma = np.sqrt(var).tolist()
-            kclk_r = key_clk_arr[scol].tolist()
-            for i in np.flatnonzero(active).tolist():
-                a, b = bounds[i], bounds[i + 1]
-                rr = rec[a:b]
-                cols = scol[a:b]
-                sys_here = np.flatnonzero(present[i]).tolist()
-                block = PseudorangeBlock(pr_r[a:b], psv_r[a:b], dts_r[a:b], delay[a:b])
-                sig = sigma[a:b]
-                use_robust = bool(robust_on[i])
-                noises: list[Any]
-                if use_robust:
-                    noises = [robust_create(m_est, isotropic(1, s)) for s in sig]
-                else:
-                    noises = [isotropic(1, s) for s in sig]
-                graph = gtsam.NonlinearFactorGraph()
-                for f in block.factors(key_x, kclk_r[a:b], noises):
-                    graph.add(f)
-                values = gtsam.Values()
-                values.insertPoint3(key_x, x[i, :3])
-                for j in sys_here:
-                    values.insert(key_clk[j], x[i, 3 + j : 4 + j])
-                x_new = x[i].copy()
-                gfg = None
+            act = np.flatnonzero(active)
+            if act.size == 0:
+                break
+            keep = active[e_loc]
+            rec, e_loc, scol = rec[keep], e_loc[keep], scol[keep]
+            el, az, delay, var = el[keep], az[keep], delay[keep], var[keep]
+            # One block, one graph and one elimination for all active epochs of the batch (each epoch its own
+            # connected component); the measurement equation is evaluated once for all of them.
+            grp = np.searchsorted(act, e_loc)
+            block = PseudorangeBlock(pr[rec], p_sv[rec], dts[rec], delay, group=grp)
+            noises = _noise_models(gtsam, np.sqrt(var), robust_on[e_loc] if robust else None, m_est)
+            # Keys by group: the g-th active epoch is x_g, g_g, c_g, ... in this freeze's graph.
+            factors = block.factors(keys.pos[: act.size], keys.clk_array[grp, scol].tolist(), noises)
+            x_act = x[act]
+            block.at(x_act[:, :3])
+            sys_of = [[j for j, on in enumerate(row) if on] for row in present[act].tolist()]
+            if lm_params is None:
+                step = _gauss_newton_step(gtsam, factors, block.bounds, x_act, sys_of, keys)
+            else:
+                step = _levenberg_marquardt(gtsam, factors, block.bounds, x_act, sys_of, keys, lm_params)
+            for g in np.flatnonzero(step.singular).tolist():
+                status[c0 + act[g]] = EpochStatus.SINGULAR.value
+                reason[c0 + act[g]] = "singular linear system (indeterminate graph)"
+                active[act[g]] = False
+            solved = np.flatnonzero(~step.singular)
+            ia = act[solved]
+            dx_norm = np.linalg.norm(step.x_new[solved] - x_act[solved], axis=1)
+            n_iter[c0 + ia] = it + 1
+            x[ia] = step.x_new[solved]
+            if robust:
+                was_robust = robust_on[ia]
+                robust_on[ia[~was_robust & (dx_norm < settings.robust_start_m)]] = True
+                conv = solved[was_robust & (dx_norm < robust_tol)]
+            else:
+                conv = solved[dx_norm < tol]
+            if conv.size == 0:
+                continue
+            # Converged: covariance and residuals at the last linearisation point (as WLS).
+            done: list[int] = []
+            for g in conv.tolist():
                 try:
-                    if lm_params is None:
-                        gfg = graph.linearize(values)
-                        delta = gfg.optimize()
-                        x_new[:3] += delta.at(key_x)
-                        for j in sys_here:
-                            x_new[3 + j] += delta.at(key_clk[j])[0]
-                    else:
-                        result = gtsam.LevenbergMarquardtOptimizer(graph, values, lm_params).optimize()
-                        x_new[:3] = result.atPoint3(key_x)
-                        for j in sys_here:
-                            x_new[3 + j] = result.atVector(key_clk[j])[0]
+                    cov[c0 + act[g]] = step.covariance(g)
+                    done.append(g)
                 except RuntimeError:
-                    status[c0 + i] = EpochStatus.SINGULAR.value
-                    reason[c0 + i] = "singular linear system (indeterminate graph)"
-                    active[i] = False
-                    continue
-                step = float(np.linalg.norm(x_new - x[i]))
-                n_iter[c0 + i] = it + 1
-                x_lin = x[i].copy()
-                x[i] = x_new
-                if robust and not use_robust:
-                    if step < settings.robust_start_m:
-                        robust_on[i] = True
-                    continue
-                if step >= (robust_tol if use_robust else tol):
-                    continue
-                # Converged: report the covariance and residuals at the last linearisation point (as WLS).
-                e_glob = c0 + i
-                try:
-                    if gfg is not None:
-                        marg = gtsam.Marginals(gfg, values)
-                    else:
-                        fin = gtsam.Values()
-                        fin.insertPoint3(key_x, x_new[:3])
-                        for j in sys_here:
-                            fin.insert(key_clk[j], x_new[3 + j : 4 + j])
-                        marg = gtsam.Marginals(graph, fin)
-                        x_lin = x_new
-                    cov[e_glob] = marg.marginalCovariance(key_x)
-                except RuntimeError:
-                    status[e_glob] = EpochStatus.SINGULAR.value
-                    reason[e_glob] = "singular marginal covariance"
-                    active[i] = False
-                    continue
-                res = block.residual_m(x_lin[:3], x_lin[3 + cols])
-                x_out[e_glob] = x_new
-                n_used_out[e_glob] = b - a
-                present_out[e_glob] = present[i]
-                used_out[rr] = True
-                res_out[rr] = res
-                el_out[rr] = el[a:b]
-                az_out[rr] = az[a:b]
-                var_out[rr] = var[a:b]
-                chi2[e_glob] = float(np.sum(res * res / var[a:b]))
-                status[e_glob] = EpochStatus.OK.value
-                active[i] = False
+                    status[c0 + act[g]] = EpochStatus.SINGULAR.value
+                    reason[c0 + act[g]] = "singular marginal covariance"
+                    active[act[g]] = False
+            if not done:
+                continue
+            x_res = step.x_residual
+            res_all = block.residual_m(x_res[:, :3], x_res[grp, 3 + scol])
+            done_g = np.zeros(act.size, dtype=bool)
+            done_g[done] = True
+            rows = done_g[grp]
+            rr, res = rec[rows], res_all[rows]
+            ie = act[done]
+            e_glob = c0 + ie
+            x_out[e_glob] = x[ie]
+            n_used_out[e_glob] = np.diff(block.bounds)[done]
+            present_out[e_glob] = present[ie]
+            used_out[rr] = True
+            res_out[rr] = res
+            el_out[rr] = el[rows]
+            az_out[rr] = az[rows]
+            var_out[rr] = var[rows]
+            chi2[e_glob] = np.bincount(grp[rows], weights=res * res / var[rows], minlength=act.size)[done]
+            status[e_glob] = EpochStatus.OK.value
+            active[ie] = False
         for il in np.flatnonzero(active).tolist():
             reason[c0 + il] = f"not converged in {settings.max_iter} iterations"
         ok_chunk = np.flatnonzero(status[c0:c1] == EpochStatus.OK.value)
@@ -393,3 +402,218 @@ def solve_graph(
         az=az_out,
         var=var_out,
     )
+
+
+def _wls_start(
+    table: MeasurementTable,
+    iono_gps: FloatArray | None,
+    ws: WlsSettings,
+    *,
+    iono_bds: FloatArray | None,
+    exclude: npt.NDArray[np.bool_] | None,
+    pr_offset_m: FloatArray | None,
+    var_extra_m2: FloatArray | None,
+) -> FloatArray:
+    """(E, 3 + K) WLS states as initial estimates; NaN rows where WLS has no solution (clocks of absent
+    constellations 0: they are not graph variables)."""
+    sol = solve_wls(
+        table, iono_gps, ws, iono_bds=iono_bds, exclude=exclude, pr_offset_m=pr_offset_m,
+        var_extra_m2=var_extra_m2,
+    )  # fmt: skip
+    x0 = np.full((table.n_epochs, 3 + len(ws.systems)), np.nan)
+    ok = sol.ok
+    x0[ok, :3] = sol.p_ecef_m[ok]
+    x0[ok, 3:] = np.nan_to_num(sol.clock_m[ok], nan=0.0)
+    return x0
+
+
+def _evaluate(
+    table: MeasurementTable,
+    ws: WlsSettings,
+    rec: npt.NDArray[np.int64],
+    p_rx_ecef_m: FloatArray,
+    llh_rx: FloatArray,
+    with_atmosphere: npt.NDArray[np.bool_],
+    iono_gps: FloatArray | None,
+    iono_bds: FloatArray | None,
+    p_sv: FloatArray,
+    tow_rec: FloatArray,
+    var_eph: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(el, az, delay, var)`` of records ``rec`` at their receiver positions (:func:`evaluate_records`).
+
+    ``with_atmosphere`` (per record) is false for the first iteration of a cold start; a batch that mixes
+    cold and warm epochs is evaluated in two calls.
+    """
+
+    def run(sel: npt.NDArray[np.int64] | slice, atm: bool) -> Any:
+        r = rec[sel]
+        return evaluate_records(
+            p_rx_ecef_m[sel],
+            p_sv[r],
+            tow_rec[r],
+            table.system[r],
+            table.freq_hz[r],
+            table.cn0_dbhz[r],
+            var_eph[r],
+            iono_gps=iono_gps,
+            iono_bds=iono_bds,
+            atmosphere=ws.atmosphere,
+            weighting=ws.weighting,
+            with_atmosphere=atm,
+            llh_rx=llh_rx[sel],
+        )
+
+    if with_atmosphere.all() or not with_atmosphere.any():
+        ev = run(slice(None), bool(with_atmosphere.all()))
+        return ev.el_rad, ev.az_rad, ev.delay_m, ev.var_m2
+    el, az, delay, var = (np.empty(rec.size) for _ in range(4))
+    for atm in (False, True):
+        sel = np.flatnonzero(with_atmosphere == atm)
+        ev = run(sel, atm)
+        el[sel], az[sel], delay[sel], var[sel] = ev.el_rad, ev.az_rad, ev.delay_m, ev.var_m2
+    return el, az, delay, var
+
+
+@dataclass(frozen=True)
+class _BatchKeys:
+    """GTSAM keys of the (at most B) epochs of one freeze's graph, by group (the g-th active epoch)."""
+
+    pos: list[int]
+    """(B,) position key of each group."""
+    clk: list[list[int]]
+    """(B, K) clock key of each group and constellation (column of ``WlsSettings.systems``)."""
+    clk_array: npt.NDArray[np.int64]
+    """``clk`` as an array, for gathering one key per record."""
+
+
+@dataclass(frozen=True)
+class _Step:
+    """The outcome of one freeze for the G active epochs of a batch."""
+
+    x_new: FloatArray
+    """(G, 3 + K) new state of each epoch (rows of singular epochs are meaningless)."""
+    singular: npt.NDArray[np.bool_]
+    """(G,) epochs whose linear system could not be solved."""
+    x_residual: FloatArray
+    """(G, 3 + K) state the residuals and the covariance refer to (GN: the linearisation point)."""
+    covariance: Callable[[int], FloatArray]
+    """Marginal covariance (3, 3) of the position of epoch ``g`` [m^2] (GTSAM's, from the same graph)."""
+
+
+def _noise_models(
+    gtsam: Any, sigma_m: FloatArray, robust_row: npt.NDArray[np.bool_] | None, m_est: Any
+) -> list[Any]:
+    """1-D Gaussian noise models with ``sigma_m``, wrapped in ``noiseModel.Robust`` where ``robust_row``."""
+    isotropic = gtsam.noiseModel.Isotropic.Sigma
+    if robust_row is None or not robust_row.any():
+        return [isotropic(1, s) for s in sigma_m.tolist()]
+    robust_create = gtsam.noiseModel.Robust.Create
+    return [
+        robust_create(m_est, isotropic(1, s)) if r else isotropic(1, s)
+        for s, r in zip(sigma_m.tolist(), robust_row.tolist(), strict=True)
+    ]
+
+
+def _insert_state(values: Any, keys: _BatchKeys, g: int, x: FloatArray, sys_cols: list[int]) -> None:
+    """Insert group ``g``'s position and the clocks of the constellation columns ``sys_cols`` from ``x``."""
+    values.insertPoint3(keys.pos[g], x[:3])
+    for j in sys_cols:
+        values.insert(keys.clk[g][j], x[3 + j : 4 + j])
+
+
+def _gauss_newton_step(
+    gtsam: Any,
+    factors: list[Any],
+    bounds: list[int],
+    x_act: FloatArray,
+    sys_of: list[list[int]],
+    keys: _BatchKeys,
+) -> _Step:
+    """One Gauss-Newton step of every epoch: linearise all factors at ``x_act``, eliminate once, update.
+
+    The epochs are disconnected components of one graph, so one GTSAM elimination solves each epoch's normal
+    equations; if it fails (an indeterminate epoch), each epoch is eliminated alone to find which. The Bayes
+    tree of the step also gives the marginal covariance (``GaussianBayesTree.marginalCovariance``, what
+    ``gtsam.Marginals`` computes from the same linearisation).
+    """
+    n_g = x_act.shape[0]
+    graph = gtsam.NonlinearFactorGraph()
+    for f in factors:
+        graph.add(f)
+    values = gtsam.Values()
+    for g in range(n_g):
+        _insert_state(values, keys, g, x_act[g], sys_of[g])
+    gfg = graph.linearize(values)
+    solved: list[tuple[Any, Any] | None]  # (Bayes tree, delta) holding each group's variables
+    try:
+        tree = gfg.eliminateMultifrontal()
+        solved = [(tree, tree.optimize())] * n_g
+    except RuntimeError:
+        solved = [_eliminate_alone(gtsam, gfg, bounds[g], bounds[g + 1]) for g in range(n_g)]
+    x_new = x_act.copy()
+    singular = np.array([s is None for s in solved], dtype=bool)
+    for g, sol in enumerate(solved):
+        if sol is None:
+            continue
+        delta = sol[1]
+        x_new[g, :3] += delta.at(keys.pos[g])
+        for j in sys_of[g]:
+            x_new[g, 3 + j] += delta.at(keys.clk[g][j])[0]
+
+    def covariance(g: int) -> FloatArray:
+        sol = solved[g]
+        assert sol is not None, "no covariance of a singular epoch"
+        return np.asarray(sol[0].marginalCovariance(keys.pos[g]))
+
+    return _Step(x_new=x_new, singular=singular, x_residual=x_act, covariance=covariance)
+
+
+def _eliminate_alone(gtsam: Any, gfg: Any, a: int, b: int) -> tuple[Any, Any] | None:
+    """(Bayes tree, delta) of the linear factors ``a:b`` of ``gfg`` (one epoch) alone; ``None`` if singular."""
+    sub = gtsam.GaussianFactorGraph()
+    for k in range(a, b):
+        sub.push_back(gfg.at(k))
+    try:
+        tree = sub.eliminateMultifrontal()
+        return tree, tree.optimize()
+    except RuntimeError:
+        return None
+
+
+def _levenberg_marquardt(
+    gtsam: Any,
+    factors: list[Any],
+    bounds: list[int],
+    x_act: FloatArray,
+    sys_of: list[list[int]],
+    keys: _BatchKeys,
+    params: Any,
+) -> _Step:
+    """``gtsam.LevenbergMarquardtOptimizer`` on each epoch's graph (LM's step acceptance is per epoch)."""
+    n_g = x_act.shape[0]
+    x_new = x_act.copy()
+    singular = np.zeros(n_g, dtype=bool)
+    graphs: list[Any] = []
+    for g in range(n_g):
+        graph = gtsam.NonlinearFactorGraph()
+        for f in factors[bounds[g] : bounds[g + 1]]:
+            graph.add(f)
+        graphs.append(graph)
+        values = gtsam.Values()
+        _insert_state(values, keys, g, x_act[g], sys_of[g])
+        try:
+            result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+        except RuntimeError:
+            singular[g] = True
+            continue
+        x_new[g, :3] = result.atPoint3(keys.pos[g])
+        for j in sys_of[g]:
+            x_new[g, 3 + j] = result.atVector(keys.clk[g][j])[0]
+
+    def covariance(g: int) -> FloatArray:
+        fin = gtsam.Values()
+        _insert_state(fin, keys, g, x_new[g], sys_of[g])
+        return np.asarray(gtsam.Marginals(graphs[g], fin).marginalCovariance(keys.pos[g]))
+
+    return _Step(x_new=x_new, singular=singular, x_residual=x_new, covariance=covariance)

@@ -552,7 +552,9 @@ def _camera_config(doc: _Toml, ext: dict[str, Any]) -> CameraConfig | None:
 
     sky_model = doc.str_("camera", t, "sky_model", "urban")
     if sky_model not in SKY_MODELS:
-        raise doc.error("camera", "sky_model", f"unknown sky model {sky_model!r}; choose {', '.join(SKY_MODELS)}")
+        raise doc.error(
+            "camera", "sky_model", f"unknown sky model {sky_model!r}; choose {', '.join(SKY_MODELS)}"
+        )
     if "kalibr" in t:
         yaml = doc.file("camera", t, "kalibr")
         model: cam.CameraModel = cam.load_kalibr_camera(yaml, doc.str_("camera", t, "kalibr_camera", "cam0"))

@@ -578,6 +578,7 @@ def run_perception(
         for i in _progress(range(e), e, "perception", settings.progress):
             fr = bag.frame(i, image=cam is not None, scan=need_lidar)
             hd_i = float(aligned.heading_rad[i]) if aligned is not None else fr.heading_rad
+            skyline = None
             s = slice(int(table.epoch_start[i]), int(table.epoch_start[i + 1]))
             rec = np.arange(s.start, s.stop)[in_view[s]]
             image_state, scan_state = fr.image_status.value, fr.scan_status.value
@@ -598,10 +599,11 @@ def run_perception(
                         model = cam.model.scaled(w, h)
                     call = classify_satellites(
                         fr.image, model, el[rec], az[rec], hd_i, mount=cam.mount,
-                        method=settings.visibility_method, sky_settings=sky_settings,
+                        method=settings.visibility_method, sky_settings=sky_settings, skyline=need_lidar,
                     )  # fmt: skip
                     cls[rec] = call.cls
                     conf[rec] = call.confidence
+                    skyline = call.skyline
                     pix[rec] = call.pixel_xy
                     n_cam += 1
                     if i in want:
@@ -614,7 +616,13 @@ def run_perception(
                 try:
                     fs = extract_facades(fr.scan, t_body_lidar)
                     ests = estimate_reflections(
-                        fs, el[nl], az[nl], hd_i, antenna, sats=[str(x) for x in table.sat[nl]]
+                        fs,
+                        el[nl],
+                        az[nl],
+                        hd_i,
+                        antenna,
+                        sats=[str(x) for x in table.sat[nl]],
+                        skyline=skyline,
                     )
                     for r, est in zip(nl, ests, strict=True):
                         if est.ok:

@@ -35,6 +35,18 @@ A facade is a candidate reflector when (all in :class:`DelaySettings`):
    it to (``truncated_top_m`` can assume more for truncated tops; with ``inf`` nearly every reflection in a
    canyon of tall buildings is rejected, since the incoming leg runs parallel to the blocked direct path).
 
+Camera skyline and two bounces. A LiDAR such as the HDL-32E sees facades only up to ~10 deg above the
+horizon, so it cannot tell whether the building that blocks the satellite (A, the first facade along the
+satellite's azimuth) is low enough for a single reflection's incoming leg to pass over it. The sky camera can:
+given its :class:`~skyfactor.perception.visibility.SkylineProfile`, the point X where the incoming leg crosses
+A's plane is tested against the skyline at X's azimuth (clearance = elevation of X minus the skyline
+elevation, both seen from the antenna). Clearly below (by more than ``skyline_margin_rad``): the single
+reflection is rejected, and the two-bounce path sky -> B -> A -> antenna between A and the parallel facade B
+across the street is tried (reverse trace: the antenna's ray towards the satellite's azimuth meets A below its
+top, mirrors, meets B, mirrors, and must leave towards the satellite over A's skyline). By the image method its
+excess is ``(p - p'') . u`` with ``p''`` the antenna mirrored in A then in B, ``2 W cos(el) cos(psi)`` for a
+street of width ``W``. Within the margin both stay candidates, and their spread enters the sigma.
+
 Several candidates remain only for non-parallel facades (a corner, a street crossing). The default choice is
 the nearest (smallest ``alpha``, the shortest reflected leg, usually the strongest reflection);
 :attr:`CandidateSelection.SHORTEST_DELAY` takes the smallest delay (the earliest signal, which the
@@ -67,6 +79,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .lidar import Facade, FacadeScan
+from .visibility import SkylineProfile
 
 __all__ = [
     "CandidateSelection",
@@ -146,6 +159,15 @@ class DelaySettings:
     """Distance error added to the facade's fit RMS (lever arm, range bias)."""
     sigma_normal_rad: float = math.radians(3.0)
     """Facade orientation error."""
+    two_bounce: bool = True
+    """With a skyline elevation from the camera: also consider the path sky -> far facade -> blocking facade
+    -> antenna between parallel facades, and keep a single reflection only if its incoming leg clears the
+    blocking building's top."""
+    skyline_margin_rad: float = math.radians(1.0)
+    """Ambiguity of the camera's skyline elevation when checking that an incoming leg clears the blocker:
+    within it a single reflection and a two-bounce path both stay candidates."""
+    max_parallel_rad: float = math.radians(8.0)
+    """Two-bounce paths need the two facades parallel within this angle (the specular condition)."""
 
 
 @dataclass(frozen=True)
@@ -172,6 +194,11 @@ class ReflectionCandidate:
     """The paper's eq. 9, ``2 alpha cos(el)``."""
     sigma_m: float
     """Standard deviation of this candidate's delay (``sigma_c`` of the module docstring)."""
+    bounces: int = 1
+    """1: single reflection off this facade; 2: two-bounce path whose first reflection (seen from the
+    antenna) is off ``first_facade_index`` and whose second is off this facade (see the module docstring)."""
+    first_facade_index: int = -1
+    """Of a two-bounce path: the facade the reverse-traced ray meets first (the one blocking the satellite)."""
 
 
 @dataclass(frozen=True)
@@ -263,8 +290,14 @@ def estimate_reflections(
     p_body_antenna_m: npt.ArrayLike | None = None,
     settings: DelaySettings | None = None,
     sats: list[str] | None = None,
+    skyline: SkylineProfile | None = None,
 ) -> list[ReflectionEstimate]:
     """Delay corrections of NLOS satellites ``(S,)`` (elevation, azimuth clockwise from north [rad]).
+
+    ``skyline`` (optional): the sky camera's :class:`~skyfactor.perception.visibility.SkylineProfile` of the
+    epoch. With it the buildings' heights are known where the LiDAR cannot see their tops, so a reflection
+    whose incoming leg would cross the blocking building below the skyline is rejected and two-bounce paths
+    are considered (:attr:`DelaySettings.two_bounce`).
 
     ``heading_rad``: azimuth of the body's forward axis (+y), clockwise from north. ``p_body_antenna_m``: the
     GNSS antenna in the body frame (default: the LiDAR origin). Facade-sensor checks are vectorised over
@@ -290,7 +323,7 @@ def estimate_reflections(
     )
     out = []
     for k in range(el.size):
-        out.append(_one(scan, arrays, float(el[k]), float(az[k]), heading_rad, p_ant, s, names[k]))
+        out.append(_one(scan, arrays, float(el[k]), float(az[k]), heading_rad, p_ant, s, names[k], skyline))
     return out
 
 
@@ -302,9 +335,12 @@ def estimate_reflection(
     p_body_antenna_m: npt.ArrayLike | None = None,
     settings: DelaySettings | None = None,
     sat: str = "",
+    skyline: SkylineProfile | None = None,
 ) -> ReflectionEstimate:
     """Delay correction of one NLOS satellite; see :func:`estimate_reflections`."""
-    return estimate_reflections(scan, [el_rad], [az_rad], heading_rad, p_body_antenna_m, settings, [sat])[0]
+    return estimate_reflections(
+        scan, [el_rad], [az_rad], heading_rad, p_body_antenna_m, settings, [sat], skyline
+    )[0]
 
 
 def _crosses(
@@ -354,6 +390,7 @@ def _one(
     p_ant: FloatArray,
     s: DelaySettings,
     sat: str,
+    skyline: SkylineProfile | None = None,
 ) -> ReflectionEstimate:
     """Candidates and the delay estimate of one satellite."""
     if not (math.isfinite(el) and math.isfinite(az)) or el < s.min_elevation_rad:
@@ -394,40 +431,200 @@ def _one(
             if not (leg1 or leg2):
                 keep.append(k)
         idx = np.array(keep, dtype=np.intp)
-    if idx.size == 0:
-        return _none(el, az, ReflectionReason.NO_REFLECTOR, s, sat)
-    idx = idx[np.argsort(alpha[idx])]
-    psi = np.arccos(np.clip(cos_psi[idx], -1.0, 1.0))
-    dm = mirror_delay_m(d[idx], el, psi)
-    dp = paper_delay_m(alpha[idx], el)
-    sig2 = (
-        (2.0 * cos_e * cos_psi[idx]) ** 2 * (F.rms[idx] ** 2 + s.sigma_distance_m**2)
-        + (2.0 * d[idx] * cos_e * np.sin(psi)) ** 2 * s.sigma_normal_rad**2
-        + s.sigma_floor_m**2
-    )
-    normal_az = np.mod(heading_rad + np.arctan2(F.n[idx, 0], F.n[idx, 1]), 2.0 * math.pi)
-    cands = tuple(
-        ReflectionCandidate(
-            facade_index=int(k),
-            d_m=float(d[k]),
-            alpha_m=float(alpha[k]),
-            normal_az_rad=float(normal_az[i]),
-            psi_rad=float(psi[i]),
-            reflection_height_m=float(h_r[k]),
-            p_reflection_body_m=R[k].copy(),
-            delay_mirror_m=float(dm[i]),
-            delay_paper_m=float(dp[i]),
-            sigma_m=float(math.sqrt(sig2[i])),
+    blocker = _blocker(F, p_ant, uh) if skyline is not None else None
+    ambiguous = False
+    if blocker is not None:
+        assert skyline is not None
+        # A reflection's incoming leg (from R along uh) must pass above the blocking building A. Where it
+        # crosses A's plane, X, the camera says whether that is above A's top: the direction from the antenna
+        # to X must be above the skyline there. Clearance = elevation of X minus the skyline elevation at X's
+        # azimuth: clearly positive keeps the reflection, clearly negative drops it for a two-bounce path,
+        # within the ambiguity margin both stay candidates (the spread then enters the sigma).
+        ka = blocker[0]
+        keep = []
+        for k in idx:
+            clear = _clearance(F, ka, R[k], float(z_r[k]), uh, tan_e, p_ant, heading_rad, skyline)
+            if not math.isfinite(clear) or clear > s.skyline_margin_rad:
+                keep.append(k)
+            elif clear > -s.skyline_margin_rad:
+                keep.append(k)
+                ambiguous = True
+        idx = np.array(keep, dtype=np.intp)
+    cands: list[ReflectionCandidate] = []
+    sig2_l: list[float] = []
+    if idx.size:
+        idx = idx[np.argsort(alpha[idx])]
+        psi = np.arccos(np.clip(cos_psi[idx], -1.0, 1.0))
+        dm = mirror_delay_m(d[idx], el, psi)
+        dp = paper_delay_m(alpha[idx], el)
+        sig2 = (
+            (2.0 * cos_e * cos_psi[idx]) ** 2 * (F.rms[idx] ** 2 + s.sigma_distance_m**2)
+            + (2.0 * d[idx] * cos_e * np.sin(psi)) ** 2 * s.sigma_normal_rad**2
+            + s.sigma_floor_m**2
         )
-        for i, k in enumerate(idx)
-    )
-    delays = dm if s.mode is DelayMode.MIRROR else dp
+        normal_az = np.mod(heading_rad + np.arctan2(F.n[idx, 0], F.n[idx, 1]), 2.0 * math.pi)
+        for i, k in enumerate(idx):
+            cands.append(
+                ReflectionCandidate(
+                    facade_index=int(k),
+                    d_m=float(d[k]),
+                    alpha_m=float(alpha[k]),
+                    normal_az_rad=float(normal_az[i]),
+                    psi_rad=float(psi[i]),
+                    reflection_height_m=float(h_r[k]),
+                    p_reflection_body_m=R[k].copy(),
+                    delay_mirror_m=float(dm[i]),
+                    delay_paper_m=float(dp[i]),
+                    sigma_m=float(math.sqrt(sig2[i])),
+                )
+            )
+            sig2_l.append(float(sig2[i]))
+    if (not cands or ambiguous) and blocker is not None and skyline is not None and s.two_bounce:
+        margin = -s.skyline_margin_rad if ambiguous else s.skyline_margin_rad
+        two = _two_bounce(F, scan, p_ant, uh, el, blocker, skyline, margin, heading_rad, s)
+        if two is not None:
+            cands.append(two)
+            sig2_l.append(two.sigma_m**2)
+    if not cands:
+        return _none(el, az, ReflectionReason.NO_REFLECTOR, s, sat)
+    sig2_a = np.array(sig2_l)
+    delays = np.array([c.delay_mirror_m if s.mode is DelayMode.MIRROR else c.delay_paper_m for c in cands])
     if s.selection is not CandidateSelection.WEIGHTED_MEAN:
         j = 0 if s.selection is CandidateSelection.NEAREST else int(np.argmin(delays))
         delay = float(delays[j])
-        sigma = math.sqrt(float(sig2[j]) + float(np.mean((delays - delay) ** 2)))
+        sigma = math.sqrt(float(sig2_a[j]) + float(np.mean((delays - delay) ** 2)))
     else:
-        w = 1.0 / sig2
+        w = 1.0 / sig2_a
         delay = float(np.sum(w * delays) / np.sum(w))
         sigma = math.sqrt(1.0 / float(np.sum(w)) + float(np.sum(w * (delays - delay) ** 2) / np.sum(w)))
-    return ReflectionEstimate(el, az, delay, sigma, cands, ReflectionReason.OK, s.mode, sat)
+    return ReflectionEstimate(el, az, delay, sigma, tuple(cands), ReflectionReason.OK, s.mode, sat)
+
+
+def _ray_hit(
+    F: _FacadeArrays, o_h: FloatArray, v_h: FloatArray, skip: int, margin_m: float
+) -> tuple[int, float]:
+    """First facade (other than ``skip``) whose front the horizontal ray ``o_h + t v_h`` meets inside its
+    extent (``margin_m`` beyond the ends allowed), and the range ``t``; ``(-1, inf)`` when none."""
+    den = F.n @ v_h  # < 0: the ray meets the facade's front (normals point away from the facade)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.einsum("kj,kj->k", F.n, F.a - o_h) / den
+    X = o_h + np.where(np.isfinite(t), t, 0.0)[:, None] * v_h
+    seg = F.b - F.a
+    length = np.linalg.norm(seg, axis=1)
+    t_al = np.einsum("kj,kj->k", X - F.a, seg) / np.maximum(length, 1e-9)
+    ok = (den < -1e-6) & np.isfinite(t) & (t > 0.05) & (t_al >= -margin_m) & (t_al <= length + margin_m)
+    if 0 <= skip < ok.size:
+        ok[skip] = False
+    if not ok.any():
+        return -1, math.inf
+    k = int(np.flatnonzero(ok)[np.argmin(t[ok])])
+    return k, float(t[k])
+
+
+def _clearance(
+    F: _FacadeArrays,
+    ka: int,
+    o_h: FloatArray,
+    z_o: float,
+    v_h: FloatArray,
+    tan_e: float,
+    p_ant: FloatArray,
+    heading_rad: float,
+    skyline: SkylineProfile,
+) -> float:
+    """Elevation above the camera's skyline [rad] at which the leg ``(o_h + t v_h, z_o + t tan_e)`` crosses
+    facade ``ka``'s plane, seen from the antenna (NaN when it does not cross it or the skyline is unknown)."""
+    den = float(F.n[ka] @ v_h)
+    if abs(den) < 1e-9:
+        return math.nan
+    t = float(F.n[ka] @ (F.a[ka] - o_h)) / den
+    if not t > 0:
+        return math.nan
+    x = o_h + t * v_h - p_ant[:2]
+    el_x = math.atan2(z_o + t * tan_e - p_ant[2], float(np.hypot(x[0], x[1])))
+    az_x = heading_rad + math.atan2(x[0], x[1])
+    sky_el = float(skyline.at(az_x))
+    return el_x - sky_el if math.isfinite(sky_el) else math.nan
+
+
+def _blocker(F: _FacadeArrays, p_ant: FloatArray, uh: FloatArray) -> tuple[int, float] | None:
+    """The facade the horizontal direction to the satellite meets first, and its horizontal range."""
+    k, t = _ray_hit(F, p_ant[:2], uh, -1, 0.5)
+    return None if k < 0 else (k, t)
+
+
+def _two_bounce(
+    F: _FacadeArrays,
+    scan: FacadeScan,
+    p_ant: FloatArray,
+    uh: FloatArray,
+    el: float,
+    blocker: tuple[int, float],
+    skyline: SkylineProfile,
+    margin_rad: float,
+    heading_rad: float,
+    s: DelaySettings,
+) -> ReflectionCandidate | None:
+    """The path sky -> B -> A -> antenna, A the blocking facade and B the facade across the street, or None.
+
+    Reverse trace: from the antenna towards the satellite's azimuth the ray meets A (below its top, since A
+    blocks the satellite), mirrors in A, crosses to B (it must meet B below B's top), mirrors again and must
+    leave parallel to the satellite direction (A and B parallel) and pass above A's top (the camera's skyline
+    where it crosses A, by at least ``margin_rad``). Image method: the antenna mirrored in A then in B;
+    excess ``(p - p'') . u``.
+    """
+    ka, alpha_a = blocker
+    tan_e, cos_e = math.tan(el), math.cos(el)
+    q1 = p_ant[:2] + alpha_a * uh
+    z1 = p_ant[2] + alpha_a * tan_e
+    if z1 - float(scan.ground.z_m(q1[None])[0]) < F.bottom[ka] - s.height_margin_m:
+        return None
+    n_a = F.n[ka]
+    u1 = uh - 2.0 * float(uh @ n_a) * n_a
+    kb, t_b = _ray_hit(F, q1, u1, ka, s.extent_margin_m)
+    if kb < 0 or alpha_a + t_b > s.max_range_m:
+        return None
+    n_b = F.n[kb]
+    if float(n_a @ n_b) > -math.cos(s.max_parallel_rad):  # B must face A
+        return None
+    q2 = q1 + t_b * u1
+    z2 = z1 + t_b * tan_e
+    h2 = z2 - float(scan.ground.z_m(q2[None])[0])
+    if not (F.bottom[kb] - s.height_margin_m <= h2 <= F.top[kb] + s.height_margin_m):
+        return None
+    u2 = u1 - 2.0 * float(u1 @ n_b) * n_b
+    if float(n_a @ u2) >= -1e-6:  # the outgoing leg must head back over A
+        return None
+    clear = _clearance(F, ka, q2, z2, u2, tan_e, p_ant, heading_rad, skyline)
+    if not (math.isfinite(clear) and clear > margin_rad):
+        return None
+    # image method with the two vertical mirrors (horizontal components only)
+    p_h = p_ant[:2]
+    d_a = float(n_a @ (p_h - F.a[ka]))
+    img1 = p_h - 2.0 * d_a * n_a
+    d_b = float(n_b @ (img1 - F.a[kb]))
+    img2 = img1 - 2.0 * d_b * n_b
+    delay = float((p_h - img2) @ uh) * cos_e
+    cos_psi = abs(float(n_b @ uh))
+    psi = math.acos(min(1.0, cos_psi))
+    width = abs(d_a) + abs(float(n_b @ (p_h - F.a[kb])))
+    sig2 = (
+        (2.0 * cos_e * cos_psi) ** 2 * (F.rms[ka] ** 2 + F.rms[kb] ** 2 + 2.0 * s.sigma_distance_m**2)
+        + (2.0 * width * cos_e * math.sin(psi)) ** 2 * s.sigma_normal_rad**2
+        + 2.0 * s.sigma_floor_m**2
+    )
+    normal_az = math.fmod(heading_rad + math.atan2(n_b[0], n_b[1]) + 4 * math.pi, 2.0 * math.pi)
+    return ReflectionCandidate(
+        facade_index=int(kb),
+        d_m=float(abs(float(n_b @ (p_h - F.a[kb])))),
+        alpha_m=float(alpha_a + t_b),
+        normal_az_rad=normal_az,
+        psi_rad=psi,
+        reflection_height_m=float(h2),
+        p_reflection_body_m=q2.copy(),
+        delay_mirror_m=delay,
+        delay_paper_m=delay / max(cos_psi**2, 1e-6),
+        sigma_m=math.sqrt(sig2),
+        bounces=2,
+        first_facade_index=int(ka),
+    )

@@ -51,11 +51,13 @@ from .camera import (
 from .sky import FisheyeCircle, SkySegmentation, SkySettings, segment_sky, segment_sky_paper
 
 __all__ = [
+    "SkylineProfile",
     "Visibility",
     "VisibilityCall",
     "VisibilityMethod",
     "VisibilitySettings",
     "classify_satellites",
+    "skyline_profile",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -99,6 +101,12 @@ class VisibilitySettings:
     """``R_s``: disc radius of the paper's rule [px at the camera's resolution]."""
     paper_threshold: float = 50.0
     """``V_threshold``: NLOS if the mean obstacle value (0..255) in the disc exceeds it."""
+    skyline_step_rad: float = math.radians(0.5)
+    """Elevation step of the skyline search (:func:`skyline_profile`)."""
+    skyline_bins: int = 720
+    """Azimuth bins of the skyline profile."""
+    skyline_run: int = 3
+    """Consecutive sky samples that make the skyline (a reflection in a window is not the sky)."""
 
 
 @dataclass(frozen=True)
@@ -119,6 +127,8 @@ class VisibilityCall:
     """(N,) the same distance as an angle on the sky [rad]."""
     sigma_px: FloatArray
     """(N,) total 1-sigma pixel uncertainty used for the confidence [px]."""
+    skyline: SkylineProfile | None = None
+    """The skyline around the camera (``classify_satellites(..., skyline=True)`` with a usable image)."""
 
     @property
     def classes(self) -> list[Visibility]:
@@ -264,6 +274,7 @@ def classify_satellites(
     settings: VisibilitySettings = VisibilitySettings(),
     method: VisibilityMethod | str = VisibilityMethod.DEFAULT,
     sky_settings: SkySettings | None = None,
+    skyline: bool = False,
 ) -> VisibilityCall:
     """LOS / NLOS / UNKNOWN and confidence for satellites at ``el_rad``, ``az_rad`` ``(N,)`` [rad].
 
@@ -272,6 +283,7 @@ def classify_satellites(
     UNKNOWN, reason 'no_image'). ``camera`` must have the image's size. ``heading_rad`` is the vehicle
     heading, clockwise from north; see :mod:`skyfactor.perception.camera` for the frames. ``sky_settings``
     (default :class:`SkySettings`) segments an image passed in (e.g. ``sky_settings_for(camera's sky model)``).
+    ``skyline=True`` also returns the :class:`SkylineProfile` of the image (for the LiDAR's reflection checks).
     """
     m = VisibilityMethod(method)
     el = np.atleast_1d(np.asarray(el_rad, dtype=np.float64))
@@ -327,6 +339,7 @@ def classify_satellites(
         scale = local_scale_px_per_rad(camera, d_cam).mean(axis=1)
         sd_rad[ok] = s_px / scale
         sig[ok] = sigma
+
     return VisibilityCall(
         cls=cls,
         confidence=conf,
@@ -335,7 +348,66 @@ def classify_satellites(
         boundary_distance_px=sd_px,
         boundary_distance_rad=sd_rad,
         sigma_px=sig,
+        skyline=(
+            skyline_profile(maps, camera, heading_rad, mount, settings)
+            if skyline and maps is not None and maps.valid
+            else None
+        ),
     )
+
+
+@dataclass(frozen=True)
+class SkylineProfile:
+    """Where the sky begins above the horizon, per azimuth around the camera (world azimuths)."""
+
+    az_rad: FloatArray
+    """(K,) azimuth bin centres, clockwise from north, ascending over [0, 2 pi)."""
+    el_rad: FloatArray
+    """(K,) elevation at which the first run of sky begins going up from the horizon [rad]; NaN when none
+    (no sky along that azimuth, or it leaves the image)."""
+
+    def at(self, az_rad: npt.ArrayLike) -> FloatArray:
+        """Skyline elevation [rad] at azimuths ``az_rad`` (nearest bin)."""
+        a = np.mod(np.asarray(az_rad, dtype=np.float64), 2 * math.pi)
+        k = self.az_rad.size
+        i = np.mod(np.rint(a / (2 * math.pi) * k - 0.5).astype(np.int64), k)
+        return np.asarray(self.el_rad[i])
+
+
+def skyline_profile(
+    maps: _Maps,
+    camera: CameraModel,
+    heading_rad: float,
+    mount: CameraMount,
+    settings: VisibilitySettings = VisibilitySettings(),
+) -> SkylineProfile:
+    """The :class:`SkylineProfile` of a segmented image (``settings.skyline_bins`` azimuths)."""
+    step = settings.skyline_step_rad
+    n_az = settings.skyline_bins
+    az = np.asarray((np.arange(n_az) + 0.5) * (2 * math.pi / n_az), dtype=np.float64)
+    el = np.arange(0.5 * step, math.pi / 2, step)
+    eg, ag = np.meshgrid(el, az)  # (K, L)
+    pix, ok = sky_direction_to_pixel(camera, eg.ravel(), ag.ravel(), heading_rad, mount)
+    wxy = maps.to_work(pix)
+    h, w = maps.sky.shape
+    xi = np.rint(np.nan_to_num(wxy[:, 0], nan=-1.0)).astype(np.intp)
+    yi = np.rint(np.nan_to_num(wxy[:, 1], nan=-1.0)).astype(np.intp)
+    inside = ok & (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
+    sky = np.zeros(xi.shape, dtype=bool)
+    sky[inside] = maps.sky[yi[inside], xi[inside]]
+    if maps.circle is not None:
+        c = maps.circle
+        with np.errstate(invalid="ignore"):
+            sky &= np.hypot(pix[:, 0] - c.cx_px, pix[:, 1] - c.cy_px) <= c.radius_px
+    sky = sky.reshape(eg.shape)
+    run = settings.skyline_run
+    csum = np.concatenate([np.zeros((n_az, 1), np.int64), np.cumsum(sky, axis=1)], axis=1)
+    starts = (csum[:, run:] - csum[:, :-run]) >= run  # (K, L - run + 1): a run of `run` sky samples
+    found = starts.any(axis=1)
+    first = np.argmax(starts, axis=1)
+    out = np.full(n_az, np.nan)
+    out[found] = el[first[found]] - 0.5 * step
+    return SkylineProfile(az, out)
 
 
 def _sky_dirs_for_scale(el: FloatArray, az: FloatArray, heading_rad: float, mount: CameraMount) -> FloatArray:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from skyfactor.errors import ConfigError
-from skyfactor.estimation.graph import GraphOptimizer, GraphSettings, RobustKernel, solve_graph
+from skyfactor.estimation.graph import GraphOptimizer, GraphSettings, GraphStart, RobustKernel, solve_graph
 from skyfactor.estimation.raim import _replicate_epochs
 from skyfactor.estimation.solution import Solution
 from skyfactor.estimation.wls import WlsSettings, solve_wls
@@ -32,22 +32,84 @@ def assert_same_solution(a: Solution, b: Solution, pos_m: float = 1e-6, cov_rel:
     np.testing.assert_array_equal(np.isnan(a.clock_m), np.isnan(b.clock_m))
 
 
+@pytest.mark.parametrize("start", list(GraphStart))
 @pytest.mark.parametrize("weighting", ["rtklib", "cn0-elevation"])
-def test_graph_equals_wls_on_synthetic_epochs(weighting: str) -> None:
+def test_graph_equals_wls_on_synthetic_epochs(weighting: str, start: GraphStart) -> None:
     syn = make_table(n_epochs=6, seed=3)
     ws = WlsSettings(weighting=weighting_from_name(weighting))
     wls = solve_wls(syn.table, IONO_GPS, ws)
-    fg = solve_graph(syn.table, IONO_GPS, GraphSettings(wls=ws))
+    fg = solve_graph(syn.table, IONO_GPS, GraphSettings(wls=ws, start=start))
     assert fg.estimator == "fg"
     assert_same_solution(wls, fg)
     assert np.all(np.linalg.norm(fg.p_ecef_m - syn.p_true_ecef_m, axis=1) < 10.0)
+    # From the WLS solution the graph's first step already meets the stopping rule; from the previous
+    # solution it takes WLS's iterations.
+    assert np.all(fg.n_iter == 1) if start is GraphStart.WLS else np.all(fg.n_iter > 1)
+
+
+def test_answer_does_not_depend_on_the_start_and_wls_failures_fall_back() -> None:
+    """WLS limited to 2 iterations solves nothing: every epoch starts as PREVIOUS (the first one cold)."""
+    syn = make_table(n_epochs=4, seed=7)
+    ws = WlsSettings(max_iter=2)
+    assert not solve_wls(syn.table, IONO_GPS, ws).ok.any()
+    from_wls = solve_graph(syn.table, IONO_GPS, GraphSettings(wls=ws))
+    from_prev = solve_graph(syn.table, IONO_GPS, GraphSettings(wls=ws, start=GraphStart.PREVIOUS))
+    assert from_wls.ok.all()
+    assert_same_solution(from_prev, from_wls, pos_m=1e-9, cov_rel=1e-12)
+
+
+def test_batch_mixing_a_cold_start_and_wls_starts_equals_wls() -> None:
+    """Epoch 0 fails WLS's GDOP test: it starts cold (no atmosphere at first) beside WLS-started epochs."""
+    syn = make_table(n_epochs=4, seed=7)
+    t = syn.table
+    drop = np.zeros(t.sat.size, dtype=bool)
+    drop[np.flatnonzero(t.epoch_index == 0)[[1, 3, 6, 8]]] = True
+    gdop = solve_wls(t, IONO_GPS, exclude=drop).dops[:, 0]
+    assert gdop[0] > gdop[1:].max() + 0.3
+    ws = WlsSettings(max_gdop=float(gdop[0] - 0.1))
+    wls = solve_wls(t, IONO_GPS, ws, exclude=drop)
+    fg = solve_graph(t, IONO_GPS, GraphSettings(wls=ws), exclude=drop)
+    assert list(fg.status) == ["gdop", "ok", "ok", "ok"]
+    assert fg.n_iter[0] > 3 and np.all(fg.n_iter[1:] == 1)
+    assert_same_solution(wls, fg)
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        GraphSettings(),
+        GraphSettings(start=GraphStart.PREVIOUS),
+        GraphSettings(optimizer=GraphOptimizer.LEVENBERG_MARQUARDT),
+    ],
+    ids=["wls-start", "previous-start", "lm"],
+)
+def test_singular_epoch_inside_a_batch_leaves_the_others_exact(settings: GraphSettings) -> None:
+    """All satellites of epoch 2 at one place: its graph is indeterminate, the batch's other epochs are not."""
+    syn = make_table(n_epochs=5, seed=4)
+    t = syn.table
+    e2 = np.flatnonzero(t.epoch_index == 2)
+    p_sv = t.p_sv_ecef_m.copy()
+    p_sv[e2] = p_sv[e2[0]]
+    t = replace(t, p_sv_ecef_m=p_sv)
+    wls = solve_wls(t, IONO_GPS)
+    fg = solve_graph(t, IONO_GPS, settings)
+    assert list(fg.status) == ["ok", "ok", "singular", "ok", "ok"]
+    assert fg.reason[2].startswith("singular")
+    assert_same_solution(
+        wls,
+        fg,
+        pos_m=1e-4 if settings.optimizer is GraphOptimizer.LEVENBERG_MARQUARDT else 1e-6,
+        cov_rel=1e-7 if settings.optimizer is GraphOptimizer.LEVENBERG_MARQUARDT else 1e-9,
+    )
 
 
 def test_levenberg_marquardt_and_strict_warm_start_reach_the_same_point() -> None:
     syn = make_table(n_epochs=4, seed=5)
     wls = solve_wls(syn.table, IONO_GPS)
     lm = solve_graph(syn.table, IONO_GPS, GraphSettings(optimizer=GraphOptimizer.LEVENBERG_MARQUARDT))
-    strict = solve_graph(syn.table, IONO_GPS, GraphSettings(batch_epochs=1, extrapolate_s=0.0))
+    strict = solve_graph(
+        syn.table, IONO_GPS, GraphSettings(start=GraphStart.PREVIOUS, batch_epochs=1, extrapolate_s=0.0)
+    )
     # LM accepts a step only if the cost decreases, which round-off hides within ~1e-5 m of the optimum.
     assert_same_solution(wls, lm, pos_m=1e-4, cov_rel=1e-7)
     assert_same_solution(wls, strict)
@@ -93,12 +155,15 @@ def test_settings_are_checked() -> None:
         GraphSettings(kernel=RobustKernel.HUBER, kernel_param=-1.0)
     with pytest.raises(ConfigError, match="batch_epochs and max_iter must be >= 1"):
         GraphSettings(batch_epochs=0)
+    with pytest.raises(ConfigError, match="start must be a GraphStart"):
+        GraphSettings(start="wls")  # type: ignore[arg-type]
     assert GraphSettings(kernel=RobustKernel.DCS).estimator_name == "fg-dcs"
 
 
 @pytest.mark.skipif(not HK.is_dir(), reason=f"shared Hong Kong 2019 recording not found at {HK}")
+@pytest.mark.parametrize("start", list(GraphStart))
 @pytest.mark.parametrize("weighting", ["rtklib", "cn0-elevation"])
-def test_graph_equals_wls_on_hong_kong_slice(weighting: str) -> None:
+def test_graph_equals_wls_on_hong_kong_slice(weighting: str, start: GraphStart) -> None:
     from skyfactor.experiments.spp import load_rinex
 
     _, nav, table = load_rinex(
@@ -107,6 +172,6 @@ def test_graph_equals_wls_on_hong_kong_slice(weighting: str) -> None:
     sub, _ = _replicate_epochs(table, np.r_[0:200, 600:800])
     ws = replace(WlsSettings(), weighting=weighting_from_name(weighting))
     wls = solve_wls(sub, nav.iono_gps, ws, iono_bds=nav.iono_bds)
-    fg = solve_graph(sub, nav.iono_gps, GraphSettings(wls=ws), iono_bds=nav.iono_bds)
+    fg = solve_graph(sub, nav.iono_gps, GraphSettings(wls=ws, start=start), iono_bds=nav.iono_bds)
     assert wls.ok.sum() > 350
     assert_same_solution(wls, fg)

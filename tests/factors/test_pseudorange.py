@@ -119,3 +119,44 @@ def test_clock_key_unknown_system() -> None:
     with pytest.raises(ConfigError, match="no clock key for constellation 'X'"):
         clock_key("X")
     assert clock_key("G", 3) != clock_key("C", 3)
+
+
+def test_block_of_two_positions_equals_single_factors_at_any_values() -> None:
+    """A block spanning two epochs (groups), each on its own position key, primed and then moved."""
+    rng = np.random.default_rng(2)
+    p_sv = P_SV + rng.normal(0.0, 5e6, (7, 3))
+    pr = np.array([_true_pr(s) for s in p_sv]) + rng.normal(0.0, 2.0, 7)
+    group = [0, 0, 0, 0, 1, 1, 1]
+    kx1, kg1 = position_key(1), clock_key("G", 1)
+    p1 = P_RX + np.array([40.0, -15.0, 8.0])
+    block = PseudorangeBlock(pr, p_sv, DT_SV_S, DELAY_M, group=group)
+    assert block.n_groups == 2 and block.bounds == [0, 4, 7]
+    fs = block.factors([KX, kx1], [KG] * 4 + [kg1] * 3, [_noise()] * 7)
+    r_primed, _ = block.at(np.stack([P_RX, p1]))
+    for shift in (0.0, 25.0):  # primed positions, then positions the block has not seen
+        v = _values(P_RX + shift)
+        v.insertPoint3(kx1, p1 - shift)
+        v.insert(kg1, np.array([B_RX_M + 7.0]))
+        for k, f in enumerate(fs):
+            kp, kc = (KX, KG) if group[k] == 0 else (kx1, kg1)
+            single = pseudorange_factor(kp, kc, pr[k], p_sv[k], DT_SV_S, DELAY_M, _noise())
+            np.testing.assert_allclose(f.unwhitenedError(v), single.unwhitenedError(v), rtol=0, atol=1e-8)
+            a_b, b_b = f.linearize(v).jacobian()
+            a_s, b_s = single.linearize(v).jacobian()
+            np.testing.assert_allclose(a_b, a_s, atol=1e-12)
+            np.testing.assert_allclose(b_b, b_s, atol=1e-8)
+    # Arrays handed out by at() are snapshots: re-evaluations made new ones.
+    np.testing.assert_array_equal(r_primed, block.residual_m(np.stack([P_RX, p1]), 0.0))
+    r_b = block.residual_m(np.stack([P_RX, p1]), np.r_[np.full(4, B_RX_M), np.full(3, B_RX_M + 7.0)])
+    np.testing.assert_allclose(r_b, r_primed - np.r_[np.full(4, B_RX_M), np.full(3, B_RX_M + 7.0)], atol=1e-8)
+
+
+def test_block_rejects_bad_groups_keys_and_positions() -> None:
+    p_sv = np.stack([P_SV] * 3)
+    with pytest.raises(ConfigError, match="groups must be non-negative and non-decreasing"):
+        PseudorangeBlock([2e7] * 3, p_sv, 0.0, 0.0, group=[0, 1, 0])
+    block = PseudorangeBlock([2e7] * 3, p_sv, 0.0, 0.0, group=[0, 1, 1])
+    with pytest.raises(ConfigError, match="block of 2 positions got 1 position keys"):
+        block.factors([KX], [KG] * 3, [_noise()] * 3)
+    with pytest.raises(ConfigError, match=r"block of 2 positions got positions of shape \(3, 3\)"):
+        block.at(np.zeros((3, 3)))

@@ -18,6 +18,7 @@ from skyfactor.perception.nlos_delay import (
     mirror_delay_m,
     paper_delay_m,
 )
+from skyfactor.perception.visibility import SkylineProfile
 from tests.perception.lidar_scene import Wall, scan
 
 R = math.radians
@@ -241,3 +242,102 @@ def test_bad_inputs_give_a_reason_not_a_crash() -> None:
         estimate_reflections(fs, [0.1, 0.2], [0.1], 0.0)
     with pytest.raises(ValueError, match=r"shape \(3,\)"):
         estimate_reflections(fs, [0.1], [0.1], 0.0, p_body_antenna_m=[0.0, 0.0])
+
+
+# ------------------------------------------------------------------------------- camera skyline, two bounces
+
+
+def _skyline(east_deg: float, west_deg: float) -> SkylineProfile:
+    az = (np.arange(720) + 0.5) * (2 * math.pi / 720)
+    return SkylineProfile(az, np.where(az < math.pi, R(east_deg), R(west_deg)))
+
+
+def _street(d_a: float = 10.0, d_b: float = 16.0) -> FacadeScan:
+    """A north-south street: building A east of the antenna (blocks an eastern satellite), B to the west."""
+    return _scan_of(_facade(d_a, 270.0), _facade(d_b, 90.0))
+
+
+def _two_mirror_delay(d_a: float, d_b: float, el: float) -> float:
+    """Brute force: antenna mirrored in A (x = d_a) then in B (x = -d_b); excess towards an eastern satellite."""
+    p = np.zeros(3)
+    img = p.copy()
+    img[0] = 2 * d_a - img[0]
+    img[0] = -2 * d_b - img[0]
+    return float((p - img) @ _u_enu(el, R(90.0)))
+
+
+def test_low_blocker_keeps_the_single_reflection() -> None:
+    scan = _street()
+    est = estimate_reflection(
+        scan, R(30.0), R(90.0), 0.0, np.array([0.0, 0.0, 0.0]), skyline=_skyline(60.0, 50.0)
+    )
+    assert est.ok and est.n_candidates == 1 and est.candidates[0].bounces == 1
+    assert est.delay_m == pytest.approx(2 * 16.0 * math.cos(R(30.0)), abs=1e-9)
+
+
+def test_tall_blocker_gives_the_two_bounce_path() -> None:
+    """Incoming leg of the single bounce crosses A at 67.6 deg, under A's 71 deg skyline; the two-bounce leg at
+    74.4 deg clears it: the delay is the double mirror image's excess, 2 W cos(el)."""
+    scan = _street()
+    est = estimate_reflection(
+        scan, R(30.0), R(90.0), 0.0, np.array([0.0, 0.0, 0.0]), skyline=_skyline(71.0, 50.0)
+    )
+    assert est.ok and est.n_candidates == 1
+    c = est.candidates[0]
+    assert c.bounces == 2 and c.first_facade_index == 0 and c.facade_index == 1
+    assert est.delay_m == pytest.approx(_two_mirror_delay(10.0, 16.0, R(30.0)), abs=1e-9)
+    assert est.delay_m == pytest.approx(
+        2 * 26.0 * math.cos(R(30.0)), abs=1e-9
+    )  # 2 W cos(el), W = street width
+    # without the camera the LiDAR alone cannot tell: the single reflection, as before
+    alone = estimate_reflection(scan, R(30.0), R(90.0), 0.0, np.array([0.0, 0.0, 0.0]))
+    assert alone.candidates[0].bounces == 1
+    # a blocker too tall for two bounces as well: no correction rather than a wrong one
+    none = estimate_reflection(
+        scan, R(30.0), R(90.0), 0.0, np.array([0.0, 0.0, 0.0]), skyline=_skyline(80.0, 50.0)
+    )
+    assert none.reason is ReflectionReason.NO_REFLECTOR
+    off = estimate_reflection(
+        scan,
+        R(30.0),
+        R(90.0),
+        0.0,
+        np.array([0.0, 0.0, 0.0]),
+        DelaySettings(two_bounce=False),
+        skyline=_skyline(71.0, 50.0),
+    )
+    assert off.reason is ReflectionReason.NO_REFLECTOR
+
+
+def test_skyline_near_the_leg_keeps_both_paths_with_their_spread() -> None:
+    scan = _street()
+    est = estimate_reflection(
+        scan, R(30.0), R(90.0), 0.0, np.array([0.0, 0.0, 0.0]), skyline=_skyline(68.0, 50.0)
+    )
+    assert est.ok and [c.bounces for c in est.candidates] == [1, 2]
+    single, double = (c.delay_mirror_m for c in est.candidates)
+    assert est.delay_m == pytest.approx(single)
+    assert est.sigma_m >= abs(double - single) / math.sqrt(2.0) - 1e-9
+
+
+def test_skyline_profile_of_a_drawn_canyon_mask() -> None:
+    from skyfactor.perception.camera import PaperCamera, sky_direction_to_pixel
+    from skyfactor.perception.visibility import classify_satellites
+
+    cam = PaperCamera(f_px=150.0, cx=255.5, cy=255.5, width=512, height=512)
+    ys, xs = np.mgrid[0:512, 0:512]
+    pix = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(float)
+    from skyfactor.perception.camera import pixel_to_el_az
+
+    el, az, ok = pixel_to_el_az(cam, pix, 0.0)
+    # buildings up to 60 deg east (az 0-180), 40 deg west
+    sky = ok & (el > np.where(np.mod(az, 2 * math.pi) < math.pi, R(60.0), R(40.0)))
+    mask = np.where(sky.reshape(512, 512), 255, 0).astype(np.uint8)
+    call = classify_satellites(mask, cam, [R(30.0)], [R(90.0)], 0.0, skyline=True)
+    assert call.skyline is not None
+    east = call.skyline.at(np.radians([30.0, 90.0, 150.0]))
+    west = call.skyline.at(np.radians([210.0, 270.0, 330.0]))
+    np.testing.assert_allclose(np.degrees(east), 60.0, atol=1.5)
+    np.testing.assert_allclose(np.degrees(west), 40.0, atol=1.5)
+    assert classify_satellites(mask, cam, [R(30.0)], [R(90.0)], 0.0).skyline is None
+    del sky_direction_to_pixel
