@@ -46,7 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="skyfactor-demo", help="output folder (default: %(default)s)")
     p.add_argument("--epochs", type=int, default=150, help="epochs per canyon (default: %(default)s)")
     p.add_argument("--methods", default=None, help="methods to run (default: the run defaults and window)")
-    p.add_argument("--visibility", choices=("paper", "default"), default="paper",
+    p.add_argument("--visibility", choices=("paper", "default"), default="default",
                    help="visibility method on the synthetic images (default: %(default)s)")  # fmt: skip
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
 
