@@ -2,9 +2,10 @@
 
 Run: ``.venv/bin/python scripts/fit_rendered_sky.py [--frames 16] [--train-seed 9001] [--test-seed 9002]``.
 Renders ``--frames`` frames of each built-in canyon with the training seed (images through the bag's JPEG
-round trip, true masks from the same ray casts), fits the logistic weights with
-:func:`skyfactor.perception.sky.fit_sky_classifier`, and prints them with the mean sky IoU on frames of the test
-seed (other building layouts, drives, clouds) for the new weights and for the real-image ``urban`` weights.
+round trip, true masks from the same ray casts), fits the logistic weights (quadratic in the pixel features
+unless ``--linear``) with :func:`skyfactor.perception.sky.fit_sky_classifier`, and prints them with the mean
+sky IoU on frames of the test seed (other building layouts, drives, clouds) for the new weights, the shipped
+ones and the real-image ``urban`` weights.
 The weights in ``SKY_MODELS['rendered']`` were produced by this script with its defaults.
 """
 
@@ -22,6 +23,7 @@ def main() -> None:
     parser.add_argument("--test-frames", type=int, default=8, help="frames per canyon for the held-out score")
     parser.add_argument("--train-seed", type=int, default=9001)
     parser.add_argument("--test-seed", type=int, default=9002)
+    parser.add_argument("--linear", action="store_true", help="linear features only (default: quadratic)")
     args = parser.parse_args()
 
     from skyfactor.experiments.simulation import load_scene
@@ -50,7 +52,11 @@ def main() -> None:
     test = frames(args.test_seed, args.test_frames)
     print(f"rendered {len(train)} + {len(test)} frames in {time.perf_counter() - t0:.1f} s")
     weights = fit_sky_classifier(
-        [t[0] for t in train], [t[1] for t in train], circles=[t[2] for t in train], max_samples=200_000
+        [t[0] for t in train],
+        [t[1] for t in train],
+        circles=[t[2] for t in train],
+        max_samples=200_000,
+        quadratic=not args.linear,
     )
     print(f"weights = {weights}")
     for label, w in (

@@ -127,21 +127,73 @@ DEFAULT_SKY_WEIGHTS: tuple[float, ...] = (
 )
 """Logistic weights of :data:`FEATURE_NAMES` (fitted on ``fisheye_sky_urban`` at 256 px, seed 0)."""
 
+N_LINEAR_WEIGHTS = len(FEATURE_NAMES)
+"""Weights of a linear classifier: one per pixel feature (bias included in :data:`FEATURE_NAMES`)."""
+N_QUADRATIC_WEIGHTS = (len(FEATURE_NAMES) - 1) * (len(FEATURE_NAMES) + 2) // 2 + 1
+"""Weights of a quadratic classifier: the features, their pairwise products ``f_i f_j`` (``i <= j``, row by
+row), and the bias."""
+
 RENDERED_SKY_WEIGHTS: tuple[float, ...] = (
-    5.1429,
-    1.7147,
-    -3.4254,
-    0.5737,
-    -2.2842,
-    0.2846,
-    -2.1688,
-    4.8211,
-    2.735,
-    -10.7236,
+    -0.944539,
+    -0.898591,
+    -5.00508,
+    -0.833208,
+    0.839036,
+    0.179004,
+    2.826698,
+    0.015101,
+    -1.102547,
+    6.102961,
+    1.103654,
+    -2.553986,
+    1.035872,
+    -1.322496,
+    0.281088,
+    1.788873,
+    6.382266,
+    1.670622,
+    0.674273,
+    -0.674307,
+    0.295164,
+    -1.037922,
+    -0.065701,
+    -0.228475,
+    1.085208,
+    1.149001,
+    -1.623819,
+    0.209818,
+    1.35663,
+    1.930349,
+    -1.156256,
+    -2.749722,
+    0.651176,
+    0.22958,
+    -0.301006,
+    0.132016,
+    -0.277421,
+    1.045303,
+    0.579896,
+    1.566249,
+    0.175324,
+    0.099208,
+    -1.274916,
+    -1.531046,
+    -0.046347,
+    0.744717,
+    0.311614,
+    0.035934,
+    2.585456,
+    4.109028,
+    -0.876379,
+    6.305339,
+    2.186512,
+    -0.113145,
+    -16.256558,
 )
-"""Logistic weights for skyfactor's rendered canyons (``scripts/fit_rendered_sky.py``: frames of both built-in
-canyons of one seed, scored on another). Their glass and window facades mirror the sky, so colour alone says
-little there and brightness relative to the exposure reference carries the decision."""
+"""Quadratic logistic weights (:data:`N_QUADRATIC_WEIGHTS`) for skyfactor's rendered canyons
+(``scripts/fit_rendered_sky.py``: 16 frames of each built-in canyon of seed 9001, scored on seed 9002). Their
+glass and window facades mirror the sky, so colour alone says little there; brightness relative to the
+exposure reference and its interplay with saturation and texture carry the decision."""
 
 SKY_MODELS: dict[str, tuple[float, ...]] = {"urban": DEFAULT_SKY_WEIGHTS, "rendered": RENDERED_SKY_WEIGHTS}
 """Named classifier weights, chosen per camera (``[camera] sky_model`` of a dataset; like an intrinsic
@@ -182,6 +234,12 @@ class SkySettings:
     """Window (fraction of the circle diameter) over which the cleanliness map is averaged."""
     dark_grey_level: float = 12.0
     """An image whose exposure-reference grey level is below this is flagged invalid (too dark)."""
+    cloud_grey_ratio: float = 0.85
+    """A not-sky region that does not reach the edge of the fish-eye circle (buildings, trees and vehicles
+    rise from the horizon; clouds float) and whose mean grey level is at least this fraction of the sky's
+    median grey is a cloud and becomes sky (0: off)."""
+    horizon_ring_frac: float = 0.03
+    """Width of the ring inside the circle edge, as a fraction of the radius, that counts as the horizon."""
 
 
 @dataclass(frozen=True)
@@ -443,11 +501,19 @@ def _features(work: UInt8Array, settings: SkySettings) -> tuple[list[F32Array], 
     return feats, np.asarray(inside), ref
 
 
+def _pairs(n_feat: int) -> list[tuple[int, int]]:
+    return [(i, j) for i in range(n_feat) for j in range(i, n_feat)]
+
+
 def _logit(feats: list[F32Array], weights: Sequence[float]) -> F32Array:
-    """``w . features + bias`` without materialising the feature stack."""
+    """``w . features (+ w2 . pairwise products) + bias`` without materialising the feature stack."""
     z = np.full(feats[0].shape, weights[-1], np.float32)
-    for f, wk in zip(feats, weights[:-1], strict=True):
+    nf = len(feats)
+    for f, wk in zip(feats, weights[:nf], strict=True):
         z += np.float32(wk) * f
+    if len(weights) == N_QUADRATIC_WEIGHTS:
+        for (i, j), wk in zip(_pairs(nf), weights[nf:-1], strict=True):
+            z += np.float32(wk) * (feats[i] * feats[j])
     return z
 
 
@@ -466,6 +532,32 @@ def _remove_specks(sky: BoolArray, inside: BoolArray, min_area_px: int) -> BoolA
             out[small[labels]] = not value
         del n
     return out
+
+
+def _fill_clouds(sky: BoolArray, inside: BoolArray, grey: F32Array, settings: SkySettings) -> BoolArray:
+    """Not-sky components that float in the sky (do not touch the horizon ring) and are bright become sky."""
+    import cv2
+
+    n = sky.shape[0]
+    not_sky = inside & ~sky
+    if not np.any(sky & inside) or not np.any(not_sky):
+        return sky
+    count, labels = cv2.connectedComponents(not_sky.astype(np.uint8), connectivity=8)
+    yy, xx = np.ogrid[0:n, 0:n]
+    c = (n - 1) / 2.0
+    rr = np.sqrt((xx - c) ** 2 + (yy - c) ** 2) / (n / 2.0)
+    ring = inside & (rr >= 1.0 - settings.horizon_ring_frac)
+    touching = np.zeros(count, dtype=bool)
+    touching[np.unique(labels[ring & not_sky])] = True
+    touching[0] = True  # background label
+    sums = np.bincount(labels.ravel(), weights=grey.ravel().astype(np.float64), minlength=count)
+    sizes = np.bincount(labels.ravel(), minlength=count)
+    mean = sums / np.maximum(sizes, 1)
+    sky_grey = float(np.median(grey[sky & inside]))
+    cloud = ~touching & (mean >= settings.cloud_grey_ratio * sky_grey)
+    if not np.any(cloud):
+        return sky
+    return np.asarray(sky | cloud[labels])
 
 
 # ----------------------------------------------------------------------------------------------- methods
@@ -492,10 +584,10 @@ def segment_sky(
         circ = FisheyeCircle.centred(h, w, float(circle))
     if not circ.radius_px > 4.0:
         raise SkyImageError(f"the fish-eye circle radius {circ.radius_px!r} px is too small")
-    if len(settings.weights) != len(FEATURE_NAMES):
+    if len(settings.weights) not in (N_LINEAR_WEIGHTS, N_QUADRATIC_WEIGHTS):
         raise SkyImageError(
-            f"SkySettings.weights has {len(settings.weights)} values; "
-            f"expected {len(FEATURE_NAMES)} ({', '.join(FEATURE_NAMES)})"
+            f"SkySettings.weights has {len(settings.weights)} values; expected {N_LINEAR_WEIGHTS} (linear in "
+            f"{', '.join(FEATURE_NAMES)}) or {N_QUADRATIC_WEIGHTS} (those, their pairwise products, bias)"
         )
     n = int(settings.work_size_px)
     work, origin, s = _work_square(img, circ, n)
@@ -507,6 +599,8 @@ def segment_sky(
     sky = logit > settings.decision_logit
     min_area = int(settings.min_component_frac * math.pi * (n / 2.0) ** 2)
     cleaned = _remove_specks(sky, inside, min_area)
+    if settings.cloud_grey_ratio > 0.0:
+        cleaned = _fill_clouds(cleaned, inside, feats[0], settings)
     flipped = cleaned != sky
     if np.any(flipped):  # push flipped specks just across the decision so the mask and logit agree
         logit = np.where(flipped, np.where(cleaned, 0.25, -0.25) + settings.decision_logit, logit)
@@ -599,11 +693,14 @@ def fit_sky_classifier(
     max_samples: int = 200_000,
     l2: float = 1e-4,
     seed: int = 0,
+    quadratic: bool = False,
 ) -> tuple[float, ...]:
     """Fit the default classifier's logistic weights (:data:`FEATURE_NAMES` order) on labelled images.
 
     Minimises ``mean(log(1 + exp(-y z))) + l2 |w|^2`` with ``z = w . features`` over at most ``max_samples``
-    in-circle work pixels drawn at random (``seed``); masks are 255 = sky.
+    in-circle work pixels drawn at random (``seed``); masks are 255 = sky. ``quadratic`` adds the pairwise
+    products of the features (:data:`N_QUADRATIC_WEIGHTS` weights); they are fitted on standardised features
+    and the scaling is folded back into the returned weights.
     """
     from scipy.optimize import minimize
 
@@ -627,7 +724,12 @@ def fit_sky_classifier(
     if len(y) > max_samples:
         sel = rng.choice(len(y), max_samples, replace=False)
         x, y = x[sel], y[sel]
-    xb = np.hstack([x, np.ones((len(y), 1))])
+    nf = x.shape[1]
+    if quadratic:
+        x = np.hstack([x, np.stack([x[:, i] * x[:, j] for i, j in _pairs(nf)], axis=1)])
+    mu = x.mean(axis=0) if quadratic else np.zeros(x.shape[1])
+    sd = (x.std(axis=0) + 1e-9) if quadratic else np.ones(x.shape[1])
+    xb = np.hstack([(x - mu) / sd, np.ones((len(y), 1))])
 
     def loss(wv: FloatArray) -> tuple[float, FloatArray]:
         z = xb @ wv
@@ -636,4 +738,6 @@ def fit_sky_classifier(
         return val, np.asarray(xb.T @ (p - y) / len(y) + 2.0 * l2 * wv)
 
     res = minimize(loss, np.zeros(xb.shape[1]), jac=True, method="L-BFGS-B")
-    return tuple(round(float(v), 4) for v in res.x)
+    w = res.x[:-1] / sd
+    b = float(res.x[-1] - np.sum(w * mu))
+    return tuple(round(float(v), 6 if quadratic else 4) for v in (*w, b))

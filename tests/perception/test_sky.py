@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from skyfactor.perception.sky import (
     segment_sky,
     segment_sky_paper,
     sky_iou,
+    sky_settings_for,
 )
 from tests.conftest import SHARED_REAL
 
@@ -166,3 +168,34 @@ def test_load_image_errors(tmp_path: Path) -> None:
         load_image(junk)
     with pytest.raises(InputFileError, match="cannot read the image"):
         load_image(tmp_path / "missing.png")
+
+
+def test_floating_bright_cloud_becomes_sky_but_a_dark_blob_does_not() -> None:
+    img, truth = _drawn()
+    yy, xx = np.mgrid[0:600, 0:600]
+    cloud = np.hypot(xx - 420, yy - 250) < 40  # grey-white, floating in the sky
+    blob = np.hypot(xx - 330, yy - 420) < 25  # dark, floating (a sign, a lamp): stays not-sky
+    img[cloud] = (200, 200, 205)
+    img[blob] = (60, 60, 70)
+    truth = np.where(blob, 0, truth).astype(np.uint8)
+    circle = FisheyeCircle.centred(600, 600, 295.0)
+    rendered = sky_settings_for("rendered")  # the model fitted on rendered canyons, unsure of grey clouds
+    without = segment_sky(img, dataclasses.replace(rendered, cloud_grey_ratio=0.0)).mask
+    with_fill = segment_sky(img, rendered).mask
+    assert np.mean(without[cloud] > 127) < 0.5  # the pixel classifier alone calls the cloud a building
+    assert np.mean(with_fill[cloud] > 127) > 0.95
+    assert np.mean(with_fill[blob] > 127) < 0.05
+    assert sky_iou(with_fill, truth, circle) > sky_iou(without, truth, circle)
+
+
+def test_quadratic_classifier_fit_and_use() -> None:
+    from skyfactor.perception.sky import N_QUADRATIC_WEIGHTS
+
+    imgs, masks = zip(*[_drawn(seed=s) for s in (1, 2)], strict=True)
+    w = fit_sky_classifier(list(imgs), list(masks), max_samples=20_000, quadratic=True)
+    assert len(w) == N_QUADRATIC_WEIGHTS == 55
+    img, truth = _drawn(seed=3)
+    seg = segment_sky(img, SkySettings(weights=w))
+    assert sky_iou(seg.mask, truth, FisheyeCircle.centred(600, 600, 295.0)) > 0.97
+    with pytest.raises(SkyImageError, match=r"has 7 values; expected 10 .* or 55"):
+        segment_sky(img, SkySettings(weights=w[:7]))
