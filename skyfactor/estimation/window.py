@@ -184,7 +184,7 @@ class PerceptionInput:
     """(M,) probability that the class is right, in [0, 1]."""
     delay_m: FloatArray
     """(M,) estimated reflection delay of NLOS records [m] (NaN when none: the record is left out)."""
-    delay_sigma_m: FloatArray
+    delay_spread_m: FloatArray
     """(M,) spread of the reflector candidates' delays [m] (the ``s_d`` of the NLOS noise model)."""
 
 
@@ -268,7 +268,7 @@ def run_window(
             f"{heading.sigma_rad.shape}"
         )
     if perception is not None:
-        for name in ("cls", "confidence", "delay_m", "delay_sigma_m"):
+        for name in ("cls", "confidence", "delay_m", "delay_spread_m"):
             if getattr(perception, name).shape != (m,):
                 raise ConfigError(
                     f"perception input {name} must have one value per measurement record ({m}), "
@@ -323,7 +323,7 @@ def run_window(
                 var[r_nlos],
                 perception.delay_m[r_nlos],
                 np.clip(np.nan_to_num(perception.confidence[r_nlos], nan=0.0), 0.0, 1.0),
-                np.nan_to_num(perception.delay_sigma_m[r_nlos], nan=0.0),
+                np.nan_to_num(perception.delay_spread_m[r_nlos], nan=0.0),
                 settings.nlos_noise,
             )
             pr[r_nlos] -= perception.delay_m[r_nlos]

@@ -731,8 +731,8 @@ def window_inputs(
 
     Heading: the AHRS heading per epoch and its sigma (NaN where missing), None when no epoch has one.
     Perception: when the camera classified, its classes and confidences with the LiDAR delays (NaN where none:
-    the window leaves those NLOS records out); the window's ``delay_sigma_m`` is the ``s_d`` of the NLOS noise
-    model, i.e. :attr:`Perception.delay_spread_m` (as ``fg-nc`` uses it).
+    the window leaves those NLOS records out) and the candidates' spread (the ``s_d`` of the NLOS noise
+    model, as ``fg-nc`` uses it).
     """
     from ..estimation.window import HeadingInput, PerceptionInput
 
@@ -746,7 +746,7 @@ def window_inputs(
             cls=perception.cls,
             confidence=perception.confidence,
             delay_m=perception.delay_m,
-            delay_sigma_m=perception.delay_spread_m,
+            delay_spread_m=perception.delay_spread_m,
         )
     return heading, pin
 

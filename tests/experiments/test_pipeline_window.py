@@ -93,7 +93,7 @@ def test_window_with_camera_lidar_and_heading(canyon: Path, tmp_path: Path) -> N
     assert heading is not None and pin is not None
     np.testing.assert_array_equal(heading.heading_rad, p.heading_rad)
     assert pin.cls is p.cls and pin.delay_m is p.delay_m
-    assert pin.delay_sigma_m is p.delay_spread_m  # the window's s_d is the candidates' spread
+    assert pin.delay_spread_m is p.delay_spread_m  # the s_d of the NLOS noise model
     # the pipeline hands exactly these inputs to the estimator, and they change the answer
     np.testing.assert_array_equal(sol.p_ecef_m, _direct(run, with_inputs=True))
     assert np.max(np.abs(sol.p_ecef_m - _direct(run, with_inputs=False))) > 0.01
