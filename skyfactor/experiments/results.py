@@ -107,6 +107,9 @@ def positioning_table(methods: dict[str, dict[str, Any]]) -> list[str]:
     out = _md(["", *names], rows)
     for n in na:
         out.append(f"\n`{n}`: not applicable ({methods[n].get('reason', '')})")
+    for n in names:
+        if methods[n].get("note") and n not in na:
+            out.append(f"\n`{n}`: {methods[n]['note']}")
     return out
 
 
@@ -308,6 +311,8 @@ def summary_text(run: RunResult, out_dir: str | Path | None = None) -> str:
             f"  {name:<{width}}  mean 2D {_fmt(d['mean_2d_m'])} m  rms {_fmt(d['rms_2d_m'])} m  "
             f"p95 {_fmt(d['p95_2d_m'])} m  availability {_fmt(d['availability'], 'availability')}"
         )
+        if d.get("note"):
+            lines.append(f"  {'':<{width}}  ({d['note']})")
     notes = run.perception.epoch_note
     n_noted = sum(1 for n in notes if n)
     if run.config.sensors is not None and n_noted:
