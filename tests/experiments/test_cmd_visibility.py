@@ -176,7 +176,7 @@ def test_summary_on_stdout(recording: Path, tmp_path: Path, capsys: pytest.Captu
         (["--no-lidar"], "no_lidar"),
         (["--method", "paper", "--lidar"], "lidar"),
         (["--systems", "C"], "bds"),
-        (["--elev-mask-deg", "50"], "mask"),
+        (["--elev-mask-deg", "45"], "mask"),
     ],
 )
 def test_options(recording: Path, tmp_path: Path, options: list[str], check: str) -> None:
@@ -189,8 +189,8 @@ def test_options(recording: Path, tmp_path: Path, options: list[str], check: str
     if check == "bds":
         assert rows and all(r["sat"].startswith("C") for r in rows)
     if check == "mask":
-        low = [r for r in rows if r["el_deg"] and float(r["el_deg"]) < 50.0]
-        assert low and all(r["reason"] == "below elevation mask (50 deg)" for r in low)
+        low = [r for r in rows if r["el_deg"] and float(r["el_deg"]) < 45.0]
+        assert low and all(r["reason"] == "below elevation mask (45 deg)" for r in low)
         assert all(r["class"] == "unknown" for r in low)
     if check == "lidar":
         assert any(r["class"] == "nlos" for r in rows)
