@@ -56,7 +56,11 @@ class VelocitySettings:
     iterations: int = 6
     """IRLS iterations (the model is linear in velocity and drift; iterations only re-weight)."""
     min_records: int = 5
-    """Epochs with fewer usable range rates are not solved (4 unknowns + 1 redundancy)."""
+    """Epochs with fewer usable range rates are not solved (4 unknowns + 1 redundancy; one less with
+    ``vertical_sigma_mps``)."""
+    vertical_sigma_mps: float = 0.0
+    """> 0: a pseudo-measurement ``v_up = 0`` with this sigma (a car on a road), so three range rates
+    with some redundancy suffice."""
 
 
 @dataclass(frozen=True)
@@ -78,10 +82,14 @@ class VelocityResult:
 
 
 def solve_doppler_velocity(
-    table: MeasurementTable, p_rx_ecef_m: npt.ArrayLike, settings: VelocitySettings = VelocitySettings()
+    table: MeasurementTable,
+    p_rx_ecef_m: npt.ArrayLike,
+    settings: VelocitySettings = VelocitySettings(),
+    use: npt.NDArray[np.bool_] | None = None,
 ) -> VelocityResult:
     """Per-epoch Doppler velocity and clock drift at receiver positions ``p_rx_ecef_m`` ``(E, 3)`` (NaN rows:
-    the epoch is not solved)."""
+    the epoch is not solved). ``use`` ``(M,)`` optionally restricts the records (e.g. to those a camera called
+    LOS with confidence: reflected signals' range rates see the across-street velocity mirrored)."""
     p = np.asarray(p_rx_ecef_m, dtype=np.float64)
     e = table.n_epochs
     if p.shape != (e, 3):
@@ -90,7 +98,7 @@ def solve_doppler_velocity(
     rx = p[ep]
     lam = C_MPS / np.where(table.freq_hz > 0, table.freq_hz, np.nan)
     rr = -table.dop_hz * lam
-    use = (
+    sel = (
         table.sv_ok
         & np.isin(table.system, list(settings.systems))
         & np.isfinite(rr)
@@ -98,6 +106,11 @@ def solve_doppler_velocity(
         & np.all(np.isfinite(table.v_sv_ecef_mps), axis=1)
         & np.isfinite(table.ddt_sv_sps)
     )
+    if use is not None:
+        if use.shape != ep.shape:
+            raise ValueError(f"use must be ({ep.size},), got {use.shape}")
+        sel &= use
+    use = sel
     el = np.full(ep.shape, np.nan)
     if np.any(use):
         el[use], _ = el_az_records(rx[use], table.p_sv_ecef_m[use])
@@ -111,6 +124,17 @@ def solve_doppler_velocity(
     idx = idx[solvable[ep[idx]]]
     w = np.ones(idx.size)
     k = settings.huber_k * settings.sigma_mps
+    up = np.zeros((e, 4))
+    if settings.vertical_sigma_mps > 0.0:
+        fin = np.all(np.isfinite(p), axis=1)
+        llh = np.zeros((e, 3))
+        if np.any(fin):
+            llh[fin] = ecef_to_llh(p[fin])
+        up[:, :3] = np.stack(
+            [np.cos(llh[:, 0]) * np.cos(llh[:, 1]), np.cos(llh[:, 0]) * np.sin(llh[:, 1]), np.sin(llh[:, 0])],
+            axis=1,
+        )
+    w_up = (settings.sigma_mps / settings.vertical_sigma_mps) ** 2 if settings.vertical_sigma_mps > 0 else 0.0
     for _ in range(max(1, settings.iterations)):
         eps = ep[idx]
         r, j_v = range_rate_residual(
@@ -126,6 +150,9 @@ def solve_doppler_velocity(
         np.add.at(nmat, eps, np.einsum("ni,nj->nij", hw, h))
         rhs = np.zeros((e, 4))
         np.add.at(rhs, eps, hw * r[:, None])
+        if w_up > 0.0:  # pseudo-measurement 0 = up . v: residual -up . v, Jacobian of the increment up
+            nmat += w_up * np.einsum("ei,ej->eij", up, up)
+            rhs += w_up * up * (-np.einsum("ei,ei->e", up[:, :3], v))[:, None]
         del a
         ok = solvable.copy()
         with np.errstate(invalid="ignore"):

@@ -57,6 +57,7 @@ from .dataset import DatasetConfig, FrameStatus, SensorBag, read_signal_truth, r
 
 if TYPE_CHECKING:
     from ..estimation.window import HeadingInput, PerceptionInput, WindowSettings
+    from ..perception.camera import CameraModel
 
 __all__ = [
     "DEFAULT_METHODS",
@@ -158,6 +159,8 @@ class PipelineSettings:
     """Classification rule of :func:`skyfactor.perception.visibility.classify_satellites`."""
     nc_uncorrected: str = "keep"
     """``wls-nc`` with an NLOS satellite without a reflector: ``keep`` (uncorrected) or ``exclude``."""
+    align_los_confidence: float = 0.9
+    """Camera LOS calls at least this confident (first pass, raw AHRS heading) give the course's range rates."""
     align_heading: bool = True
     """Remove the AHRS heading bias against the GNSS Doppler course over ground before the camera and LiDAR
     use the heading (:func:`skyfactor.estimation.velocity.align_heading`)."""
@@ -476,13 +479,27 @@ def _empty_perception(
     )
 
 
+def _camera_for(model: CameraModel, image: npt.NDArray[np.uint8]) -> CameraModel:
+    """The camera model at the image's size (ValueError when the aspect ratio differs)."""
+    h, w = image.shape[:2]
+    if (model.width, model.height) == (w, h):
+        return model
+    if abs(model.width / model.height - w / h) > 1e-3:
+        raise ValueError(f"image {w}x{h} does not match the camera {model.width}x{model.height}")
+    return model.scaled(w, h)
+
+
 def aligned_heading(
     table: MeasurementTable,
     p_ref_ecef_m: FloatArray,
     ahrs_heading_rad: npt.ArrayLike,
     wls_settings: WlsSettings,
+    use: BoolArray | None = None,
 ) -> HeadingAlignment:
-    """The AHRS heading with its bias removed against the Doppler course over ground at ``p_ref_ecef_m``."""
+    """The AHRS heading with its bias removed against the Doppler course over ground at ``p_ref_ecef_m``.
+
+    ``use`` ``(M,)``: the records whose range rates may form the course (e.g. confident LOS calls of the
+    camera; None: all). The vertical velocity is held near zero (a road vehicle)."""
     from ..estimation.velocity import (
         VelocitySettings,
         align_heading,
@@ -490,12 +507,67 @@ def aligned_heading(
         solve_doppler_velocity,
     )
 
-    vs = VelocitySettings(systems=tuple(wls_settings.systems), elev_mask_rad=wls_settings.elev_mask_rad)
-    vel = solve_doppler_velocity(table, p_ref_ecef_m, vs)
+    vs = VelocitySettings(
+        systems=tuple(wls_settings.systems),
+        elev_mask_rad=wls_settings.elev_mask_rad,
+        vertical_sigma_mps=0.2,
+        min_records=3,
+    )
+    vel = solve_doppler_velocity(table, p_ref_ecef_m, vs, use=use)
     course, speed = course_from_velocity(vel.v_enu_mps)
     with np.errstate(invalid="ignore", divide="ignore"):
         course_sigma = vel.sigma_v_mps / speed
     return align_heading(np.asarray(ahrs_heading_rad, dtype=np.float64), course, speed, course_sigma)
+
+
+def camera_aligned_heading(
+    bag: SensorBag,
+    table: MeasurementTable,
+    p_ref_ecef_m: FloatArray,
+    config: DatasetConfig,
+    wls_settings: WlsSettings,
+    settings: PipelineSettings,
+    el: FloatArray,
+    az: FloatArray,
+    in_view: BoolArray,
+) -> HeadingAlignment:
+    """The bag's AHRS heading aligned to the course from the range rates of confident camera LOS calls.
+
+    A reflected signal's range rate sees the across-street velocity mirrored, so the course comes from the
+    satellites the camera sees directly: a first camera pass with the raw AHRS heading (its sigma including
+    the bias allowance) keeps the LOS calls of confidence >= ``settings.align_los_confidence``. Without a
+    camera every record is used.
+    """
+    from ..perception.sky import sky_settings_for
+    from ..perception.visibility import VisibilitySettings, classify_satellites
+
+    ix = bag.index
+    cam = config.camera
+    los_use = None
+    if cam is not None:
+        sigma_deg, _ = heading_sigma_deg(config, settings)
+        pass1 = VisibilitySettings(sigma_heading_rad=math.radians(sigma_deg))
+        sky = sky_settings_for(cam.sky_model)
+        los_use = np.zeros(table.sat.shape[0], dtype=bool)
+        for i in range(table.n_epochs):
+            if ix.image_status[i] is not FrameStatus.OK or not math.isfinite(float(ix.heading_rad[i])):
+                continue
+            s = slice(int(table.epoch_start[i]), int(table.epoch_start[i + 1]))
+            rec = np.arange(s.start, s.stop)[in_view[s]]
+            if not rec.size:
+                continue
+            fr = bag.frame(i, image=True, scan=False)
+            if fr.image is None:
+                continue
+            try:
+                call = classify_satellites(
+                    fr.image, _camera_for(cam.model, fr.image), el[rec], az[rec], fr.heading_rad,
+                    mount=cam.mount, settings=pass1, method=settings.visibility_method, sky_settings=sky,
+                )  # fmt: skip
+            except Exception:  # a bad image is reported by the main pass
+                continue
+            los_use[rec] = call.is_los & (call.confidence >= settings.align_los_confidence)
+    return aligned_heading(table, p_ref_ecef_m, ix.heading_rad, wls_settings, use=los_use)
 
 
 def run_perception(
@@ -571,7 +643,7 @@ def run_perception(
         antenna = None if config.antenna_body_m is None else np.array(config.antenna_body_m)
         t_body_lidar = config.lidar.matrix
         aligned = (
-            aligned_heading(table, p_ref_ecef_m, ix.heading_rad, wls_settings)
+            camera_aligned_heading(bag, table, p_ref_ecef_m, config, wls_settings, settings, el, az, in_view)
             if settings.align_heading
             else None
         )
@@ -589,14 +661,7 @@ def run_perception(
                 n_scan_failed += fr.scan is None
             if cam is not None and fr.image is not None and heading_ok and rec.size:
                 try:
-                    h, w = fr.image.shape[:2]
-                    model = cam.model if (model_wh := (cam.model.width, cam.model.height)) == (w, h) else None
-                    if model is None:
-                        if abs(model_wh[0] / model_wh[1] - w / h) > 1e-3:
-                            raise ValueError(
-                                f"image {w}x{h} does not match the camera {model_wh[0]}x{model_wh[1]}"
-                            )
-                        model = cam.model.scaled(w, h)
+                    model = _camera_for(cam.model, fr.image)
                     call = classify_satellites(
                         fr.image, model, el[rec], az[rec], hd_i, mount=cam.mount,
                         method=settings.visibility_method, sky_settings=sky_settings, skyline=need_lidar,
