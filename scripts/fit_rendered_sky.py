@@ -6,7 +6,8 @@ round trip, true masks from the same ray casts), fits the logistic weights (quad
 unless ``--linear``) with :func:`skyfactor.perception.sky.fit_sky_classifier`, and prints them with the mean
 sky IoU on frames of the test seed (other building layouts, drives, clouds) for the new weights, the shipped
 ones and the real-image ``urban`` weights.
-The weights in ``SKY_MODELS['rendered']`` were produced by this script with its defaults.
+The weights in ``SKY_MODELS['rendered']`` were produced by this script with its defaults (on the canyons'
+layouts before their last retuning; see the constant's docstring).
 """
 
 from __future__ import annotations

@@ -159,11 +159,10 @@ class PipelineSettings:
     """Classification rule of :func:`skyfactor.perception.visibility.classify_satellites`."""
     nc_uncorrected: str = "keep"
     """``wls-nc`` with an NLOS satellite without a reflector: ``keep`` (uncorrected) or ``exclude``."""
-    align_los_confidence: float = 0.9
-    """Camera LOS calls at least this confident (first pass, raw AHRS heading) give the course's range rates."""
     align_heading: bool = True
-    """Remove the AHRS heading bias against the GNSS Doppler course over ground before the camera and LiDAR
-    use the heading (:func:`skyfactor.estimation.velocity.align_heading`)."""
+    """Remove the AHRS heading bias before the camera and LiDAR use the heading: with a camera by the heading
+    that best puts the strong signals in the sky (:mod:`skyfactor.perception.heading`), else against the
+    Doppler course (:func:`skyfactor.estimation.velocity.align_heading`)."""
     uncorrected_nlos_sigma_m: float = 30.0
     """``fg-nc``: standard deviation added to an NLOS pseudorange without a reflector [m]."""
     sky_image_samples: int = 4
@@ -531,43 +530,53 @@ def camera_aligned_heading(
     az: FloatArray,
     in_view: BoolArray,
 ) -> HeadingAlignment:
-    """The bag's AHRS heading aligned to the course from the range rates of confident camera LOS calls.
+    """The bag's AHRS heading with its bias removed.
 
-    A reflected signal's range rate sees the across-street velocity mirrored, so the course comes from the
-    satellites the camera sees directly: a first camera pass with the raw AHRS heading (its sigma including
-    the bias allowance) keeps the LOS calls of confidence >= ``settings.align_los_confidence``. Without a
-    camera every record is used.
+    With a sky camera: the heading offset that puts the strong signals in the sky and the weak ones behind
+    the buildings (:mod:`skyfactor.perception.heading`). Without one: against the Doppler course over ground
+    (:func:`aligned_heading`). Epochs where neither finds enough evidence keep the raw AHRS heading.
     """
-    from ..perception.sky import sky_settings_for
-    from ..perception.visibility import VisibilitySettings, classify_satellites
+    from ..perception import heading as hs
+    from ..perception.sky import FisheyeCircle, segment_sky, sky_settings_for
+    from ..perception.visibility import boundary_distances
 
     ix = bag.index
+    ahrs = np.asarray(ix.heading_rad, dtype=np.float64)
     cam = config.camera
-    los_use = None
-    if cam is not None:
-        sigma_deg, _ = heading_sigma_deg(config, settings)
-        pass1 = VisibilitySettings(sigma_heading_rad=math.radians(sigma_deg))
-        sky = sky_settings_for(cam.sky_model)
-        los_use = np.zeros(table.sat.shape[0], dtype=bool)
-        for i in range(table.n_epochs):
-            if ix.image_status[i] is not FrameStatus.OK or not math.isfinite(float(ix.heading_rad[i])):
-                continue
-            s = slice(int(table.epoch_start[i]), int(table.epoch_start[i + 1]))
-            rec = np.arange(s.start, s.stop)[in_view[s]]
-            if not rec.size:
-                continue
-            fr = bag.frame(i, image=True, scan=False)
-            if fr.image is None:
-                continue
-            try:
-                call = classify_satellites(
-                    fr.image, _camera_for(cam.model, fr.image), el[rec], az[rec], fr.heading_rad,
-                    mount=cam.mount, settings=pass1, method=settings.visibility_method, sky_settings=sky,
-                )  # fmt: skip
-            except Exception:  # a bad image is reported by the main pass
-                continue
-            los_use[rec] = call.is_los & (call.confidence >= settings.align_los_confidence)
-    return aligned_heading(table, p_ref_ecef_m, ix.heading_rad, wls_settings, use=los_use)
+    if cam is None:
+        return aligned_heading(table, p_ref_ecef_m, ahrs, wls_settings)
+    st = hs.HeadingSearchSettings()
+    grid = st.grid_rad
+    use = in_view & np.isfinite(table.cn0_dbhz)
+    residual, threshold = hs.cn0_residuals(el, table.cn0_dbhz, use, st)
+    sky = sky_settings_for(cam.sky_model)
+    e = table.n_epochs
+    scores = np.zeros((e, grid.size))
+    has = np.zeros(e, dtype=bool)
+    for i in range(e):
+        if ix.image_status[i] is not FrameStatus.OK or not math.isfinite(float(ahrs[i])):
+            continue
+        s = slice(int(table.epoch_start[i]), int(table.epoch_start[i + 1]))
+        rec = np.arange(s.start, s.stop)[use[s]]
+        if rec.size < 3:
+            continue
+        fr = bag.frame(i, image=True, scan=False)
+        if fr.image is None:
+            continue
+        try:
+            model = _camera_for(cam.model, fr.image)
+            seg = segment_sky(fr.image, sky, FisheyeCircle(*model.principal_point, model.horizon_radius_px()))
+            sd = boundary_distances(seg, model, el[rec], az[rec], float(ahrs[i]) + grid, mount=cam.mount)
+        except Exception:  # a bad image is reported by the main pass
+            continue
+        scores[i] = hs.epoch_scores(sd, residual[rec], threshold, st)
+        has[i] = True
+    off, ok = hs.best_offsets(scores, has, st)
+    heading = np.where(np.isfinite(ahrs), np.mod(ahrs + off, 2.0 * math.pi), np.nan)
+    sigma_deg, _ = heading_sigma_deg(config, settings)
+    sigma = np.where(ok, st.sigma_rad, math.radians(sigma_deg))
+    n = np.full(e, int(np.count_nonzero(has)), dtype=np.int64)
+    return HeadingAlignment(heading, -off, sigma, ok, n)
 
 
 def run_perception(
@@ -600,7 +609,7 @@ def run_perception(
         from ..perception.lidar import extract_facades
         from ..perception.nlos_delay import estimate_reflections
         from ..perception.sky import sky_settings_for
-        from ..perception.visibility import classify_satellites
+        from ..perception.visibility import VisibilitySettings, classify_satellites
     except ImportError as exc:
         return _empty_perception(
             table, el, az, in_view, "unavailable", f"perception modules not importable ({exc})"
@@ -650,6 +659,7 @@ def run_perception(
         for i in _progress(range(e), e, "perception", settings.progress):
             fr = bag.frame(i, image=cam is not None, scan=need_lidar)
             hd_i = float(aligned.heading_rad[i]) if aligned is not None else fr.heading_rad
+            sig_i = float(aligned.sigma_rad[i]) if aligned is not None else math.radians(2.0)
             skyline = None
             s = slice(int(table.epoch_start[i]), int(table.epoch_start[i + 1]))
             rec = np.arange(s.start, s.stop)[in_view[s]]
@@ -665,6 +675,7 @@ def run_perception(
                     call = classify_satellites(
                         fr.image, model, el[rec], az[rec], hd_i, mount=cam.mount,
                         method=settings.visibility_method, sky_settings=sky_settings, skyline=need_lidar,
+                        settings=VisibilitySettings(sigma_heading_rad=sig_i),
                     )  # fmt: skip
                     cls[rec] = call.cls
                     conf[rec] = call.confidence

@@ -191,7 +191,9 @@ RENDERED_SKY_WEIGHTS: tuple[float, ...] = (
     -16.256558,
 )
 """Quadratic logistic weights (:data:`N_QUADRATIC_WEIGHTS`) for skyfactor's rendered canyons
-(``scripts/fit_rendered_sky.py``: 16 frames of each built-in canyon of seed 9001, scored on seed 9002). Their
+(``scripts/fit_rendered_sky.py`` with its defaults: 16 frames of each built-in canyon of seed 9001, held-out
+sky IoU 0.974 / 0.982 on seed 9002; fitted before the canyons' layouts were retuned, on which the same weights
+score 0.975 / 0.978, so they were kept rather than refitted). Their
 glass and window facades mirror the sky, so colour alone says little there; brightness relative to the
 exposure reference and its interplay with saturation and texture carry the decision."""
 

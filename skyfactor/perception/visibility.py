@@ -56,6 +56,7 @@ __all__ = [
     "VisibilityCall",
     "VisibilityMethod",
     "VisibilitySettings",
+    "boundary_distances",
     "classify_satellites",
     "skyline_profile",
 ]
@@ -408,6 +409,38 @@ def skyline_profile(
     out = np.full(n_az, np.nan)
     out[found] = el[first[found]] - 0.5 * step
     return SkylineProfile(az, out)
+
+
+def boundary_distances(
+    mask_or_segmentation: SkySegmentation | npt.NDArray[np.generic],
+    camera: CameraModel,
+    el_rad: npt.ArrayLike,
+    az_rad: npt.ArrayLike,
+    headings_rad: npt.ArrayLike,
+    *,
+    mount: CameraMount = CameraMount(),
+    sky_settings: SkySettings | None = None,
+) -> FloatArray:
+    """Signed distances [px] of N satellites to the sky boundary (positive in sky) for K candidate headings:
+    ``(K, N)``, NaN where a satellite leaves the image or the fish-eye circle. The image is segmented once
+    (for a heading search: which heading puts the strong signals in the sky)."""
+    el = np.atleast_1d(np.asarray(el_rad, dtype=np.float64))
+    az = np.atleast_1d(np.asarray(az_rad, dtype=np.float64))
+    hd = np.atleast_1d(np.asarray(headings_rad, dtype=np.float64))
+    maps = _maps_from_input(mask_or_segmentation, camera, VisibilityMethod.DEFAULT, sky_settings)
+    out = np.full((hd.size, el.size), np.nan)
+    if maps is None or not maps.valid or el.size == 0:
+        return out
+    sdf = _signed_distance(maps.sky)
+    for k, h in enumerate(hd):
+        pix, ok = sky_direction_to_pixel(camera, el, az, float(h), mount)
+        if maps.circle is not None:
+            c = maps.circle
+            with np.errstate(invalid="ignore"):
+                ok &= np.hypot(pix[:, 0] - c.cx_px, pix[:, 1] - c.cy_px) <= c.radius_px
+        if np.any(ok):
+            out[k, ok] = _bilinear(sdf, maps.to_work(pix[ok])) / maps.scale
+    return out
 
 
 def _sky_dirs_for_scale(el: FloatArray, az: FloatArray, heading_rad: float, mount: CameraMount) -> FloatArray:
