@@ -163,6 +163,11 @@ class PipelineSettings:
     """Remove the AHRS heading bias before the camera and LiDAR use the heading: with a camera by the heading
     that best puts the strong signals in the sky (:mod:`skyfactor.perception.heading`), else against the
     Doppler course (:func:`skyfactor.estimation.velocity.align_heading`)."""
+    fg_nc_kernel: str = "huber"
+    """Robust kernel of ``fg-nc``'s factors (a :class:`skyfactor.estimation.graph.RobustKernel` value). Huber
+    by default: a corrected NLOS pseudorange whose reflector was the wrong one (a two-bounce path taken for a
+    single one) is off by tens of metres with a small sigma; measured on fresh canyon recordings, Huber
+    brought fg-nc from 0.24-0.70 to 0.22-0.40 of wls's mean error."""
     uncorrected_nlos_sigma_m: float = 30.0
     """``fg-nc``: standard deviation added to an NLOS pseudorange without a reflector [m]."""
     sky_image_samples: int = 4
@@ -179,6 +184,11 @@ class PipelineSettings:
     ``heading_noise_deg`` leaves out [deg] (the simulator draws a bias of +-3 deg)."""
 
     def __post_init__(self) -> None:
+        from ..estimation.graph import RobustKernel
+
+        kernels = [k.value for k in RobustKernel]
+        if self.fg_nc_kernel not in kernels:
+            raise ConfigError(f"fg_nc_kernel must be one of {', '.join(kernels)}, got {self.fg_nc_kernel!r}")
         if self.nc_uncorrected not in ("keep", "exclude"):
             raise ConfigError(f"nc_uncorrected must be 'keep' or 'exclude', got {self.nc_uncorrected!r}")
         if not self.uncorrected_nlos_sigma_m >= 0.0:
@@ -200,6 +210,7 @@ class PipelineSettings:
             "visibility_method": self.visibility_method,
             "nc_uncorrected": self.nc_uncorrected,
             "uncorrected_nlos_sigma_m": self.uncorrected_nlos_sigma_m,
+            "fg_nc_kernel": self.fg_nc_kernel,
             "align_heading": self.align_heading,
             "sky_image_samples": self.sky_image_samples,
             "window": self.window,
@@ -955,7 +966,9 @@ def _solve_snapshot(
                 )
                 extra[has_delay] = nn.var_m2 - nn.var_wls_m2
             extra[nlos & ~has_delay] = settings.uncorrected_nlos_sigma_m**2
-            return _graph(table, nav, ws, "none", name, pr_offset_m=offset, var_extra_m2=extra), ""
+            return _graph(
+                table, nav, ws, settings.fg_nc_kernel, name, pr_offset_m=offset, var_extra_m2=extra
+            ), ""
         if method is Method.WLS_FDE:
             return _fde(table, nav, ws), ""
     except ImportError as exc:

@@ -182,3 +182,12 @@ def test_missing_or_corrupt_bag_gives_a_full_result(
     write_result_folder(run, tmp_path / "out", plots=False)
     rows = _rows(tmp_path / "out" / "epochs.csv")
     assert len(rows) == 12 and {r["image"] for r in rows} == {"no_bag"}
+
+
+def test_fg_nc_kernel_is_validated() -> None:
+    from skyfactor.errors import ConfigError
+    from skyfactor.experiments.pipeline import PipelineSettings
+
+    assert PipelineSettings().fg_nc_kernel == "huber"
+    with pytest.raises(ConfigError, match="fg_nc_kernel must be one of none, huber"):
+        PipelineSettings(fg_nc_kernel="tukey")
