@@ -37,6 +37,7 @@ writes a complete one beside each recording (:mod:`skyfactor.experiments.simulat
     f_px = 182.2                      # or kalibr = "camchain.yaml" (kalibr_camera = "cam0")
     mirrored = true                   # the CameraMount: mirrored, rotation_deg, tilt_forward_deg, tilt_right_deg
     rotation_deg = 0.0
+    sky_model = "urban"               # sky-classifier weights for this camera: urban (default) | rendered
 
     [lidar]                           # model, rate_hz, max_range_m, frame: informational
     T_body_lidar = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 2.05], [0, 0, 0, 1]]   # else from [extrinsics]

@@ -76,6 +76,10 @@ def test_missing_obs_names_file_line_and_key(tmp_path: Path) -> None:
         ('[camera]\nmodel = "pinhole"\nwidth = 10\n', r"\[camera\] model: unknown model 'pinhole'"),
         ('[camera]\nmodel = "paper"\nwidth = 64\nheight = 64\n', r"\[camera\] f_px: missing"),
         ('[camera]\nmodel = "paper"\nwidth = 64\nf_px = 9\nxi = 1\n', r"\[camera\] xi: not a parameter"),
+        (
+            '[camera]\nmodel = "paper"\nwidth = 64\nf_px = 9\nsky_model = "indoor"\n',
+            r"\[camera\] sky_model: unknown sky model 'indoor'; choose urban, rendered",
+        ),
         ('[imu]\nforward_axis = "z"\n', r"\[imu\] forward_axis: must be 'x' or 'y'"),
         (
             "[sensors]\nbag = 'b.bag'\n[sensors.topics]\nlidar = '/x'\n",
@@ -105,6 +109,7 @@ max_theta_rad = 1.5707963267948966
 mirrored = true
 rotation_deg = 10.0
 rate_hz = 1.0
+sky_model = "rendered"
 [extrinsics]
 gnss_antenna_m = [0.0, 0.0, 1.9]
 lidar_m = [0.0, 0.0, 2.05]
@@ -116,6 +121,7 @@ lidar_yaw_deg = 90.0
     assert cfg.camera is not None
     assert (cfg.camera.model.width, cfg.camera.model.f_px, cfg.camera.model.cx) == (512, 145.75, 255.5)
     assert cfg.camera.mount.rotation_rad == pytest.approx(math.radians(10.0))
+    assert cfg.camera.sky_model == "rendered"
     assert cfg.antenna_body_m == (0.0, 0.0, 1.9)
     t = cfg.lidar.matrix
     # LiDAR yawed 90 deg: its x axis is the body's forward (y) axis; origin 2.05 m up
