@@ -1,7 +1,7 @@
 """Benchmark and realism report of the simulator.
 
     .venv/bin/python benchmarks/bench_simulate.py speed [--epochs 300] [--out DIR]
-    .venv/bin/python benchmarks/bench_simulate.py realism [--epochs 300] [--seeds 101,102,103]
+    .venv/bin/python benchmarks/bench_simulate.py realism [--epochs 300] [--seeds 101,102,103] [--scenes a,b]
 
 ``speed`` times ``skyfactor simulate canyon-regular`` (whole recording, sensors included) and prints the
 stage times and the recording size. ``realism`` simulates the GNSS part of both built-in canyons on fresh
@@ -34,7 +34,7 @@ def _speed(epochs: int, out: Path | None) -> int:
     return 0
 
 
-def _realism(epochs: int, seeds: list[int]) -> int:
+def _realism(epochs: int, seeds: list[int], scenes: list[str]) -> int:
     from skyfactor.estimation.wls import WlsSettings
     from skyfactor.experiments.simulation import Simulator, load_scene, signal_stats
     from skyfactor.experiments.simulation.recording import write_gnss_files
@@ -43,7 +43,7 @@ def _realism(epochs: int, seeds: list[int]) -> int:
     from skyfactor.gnss.weighting import Cn0ElevationWeighting
 
     settings = WlsSettings(systems=("G", "C"), weighting=Cn0ElevationWeighting())
-    for name in ("canyon-regular", "canyon-irregular"):
+    for name in scenes:
         for seed in seeds:
             sim = Simulator(load_scene(name), epochs, seed)
             rec = sim.run_gnss()
@@ -70,10 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--epochs", type=int, default=300)
     p.add_argument("--seeds", default="101,102,103")
     p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--scenes", default="canyon-regular,canyon-irregular", help="realism: scenes to simulate")
     a = p.parse_args(argv)
     if a.what == "speed":
         return _speed(a.epochs, a.out)
-    return _realism(a.epochs, [int(x) for x in a.seeds.split(",")])
+    return _realism(a.epochs, [int(x) for x in a.seeds.split(",")], a.scenes.split(","))
 
 
 if __name__ == "__main__":
