@@ -163,6 +163,8 @@ class PipelineSettings:
     """Remove the AHRS heading bias before the camera and LiDAR use the heading: with a camera by the heading
     that best puts the strong signals in the sky (:mod:`skyfactor.perception.heading`), else against the
     Doppler course (:func:`skyfactor.estimation.velocity.align_heading`)."""
+    window_refined_heading: bool = True
+    """``window`` uses the refined AHRS heading (and its sigma) where the refinement found one."""
     fg_nc_kernel: str = "huber"
     """Robust kernel of ``fg-nc``'s factors (a :class:`skyfactor.estimation.graph.RobustKernel` value). Huber
     by default: a corrected NLOS pseudorange whose reflector was the wrong one (a two-bounce path taken for a
@@ -211,6 +213,7 @@ class PipelineSettings:
             "nc_uncorrected": self.nc_uncorrected,
             "uncorrected_nlos_sigma_m": self.uncorrected_nlos_sigma_m,
             "fg_nc_kernel": self.fg_nc_kernel,
+            "window_refined_heading": self.window_refined_heading,
             "align_heading": self.align_heading,
             "sky_image_samples": self.sky_image_samples,
             "window": self.window,
@@ -738,6 +741,11 @@ def run_perception(
         sigma_deg, how = heading_sigma_deg(config, settings)
         heading_sigma = np.where(np.isfinite(heading), math.radians(sigma_deg), np.nan)
         heading_note = f"AHRS heading on {n_heading}/{e} epochs, {how}"
+        if aligned is not None and settings.window_refined_heading and np.any(aligned.estimated):
+            refined = aligned.estimated & np.isfinite(heading)
+            heading = np.where(refined, aligned.heading_rad, heading)
+            heading_sigma = np.where(refined, aligned.sigma_rad, heading_sigma)
+            heading_note += f"; refined by the camera and C/N0 on {int(refined.sum())} epochs"
     else:
         heading_sigma = np.full(e, np.nan)
         heading_note = (

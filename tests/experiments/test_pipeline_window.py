@@ -27,6 +27,7 @@ from skyfactor.experiments.pipeline import (
     window_settings,
 )
 from skyfactor.experiments.results import write_result_folder
+from skyfactor.perception.heading import HeadingSearchSettings
 
 from ..conftest import real_data
 from .bagtools import HK, short_obs, write_hk_toml
@@ -85,7 +86,11 @@ def test_window_with_camera_lidar_and_heading(canyon: Path, tmp_path: Path) -> N
     p = run.perception
     assert p.heading_rad is not None and p.heading_sigma_rad is not None
     assert np.isfinite(p.heading_rad).all()  # the AHRS runs at 100 Hz: every epoch has a heading
-    np.testing.assert_allclose(p.heading_sigma_rad, math.radians(math.hypot(0.5, 3.0)))
+    # the AHRS sigma (noise and bias allowance), or the refined heading's where the camera + C/N0 found the bias
+    ahrs_sigma = math.radians(math.hypot(0.5, 3.0))
+    refined = np.isclose(p.heading_sigma_rad, HeadingSearchSettings().sigma_rad)
+    assert np.all(refined | np.isclose(p.heading_sigma_rad, ahrs_sigma))
+    assert ("refined by the camera" in p.heading_note) == bool(refined.any())
     corrected = (p.cls == NLOS) & np.isfinite(p.delay_m)
     assert p.camera and p.lidar and corrected.any()
 
