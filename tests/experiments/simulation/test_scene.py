@@ -43,3 +43,12 @@ def test_bad_values_are_reported(tmp_path: Path) -> None:
     bad.write_text("[scene\nname = 1")
     with pytest.raises(ConfigError, match="invalid TOML"):
         load_scene(bad)
+
+
+def test_example_scene_file_loads() -> None:
+    from pathlib import Path
+
+    from skyfactor.experiments.simulation import load_scene
+
+    scene = load_scene(Path(__file__).parents[3] / "examples" / "scene_ne_street.toml")
+    assert scene.name == "ne-street" and scene.layout.street_width_m == 28.0
