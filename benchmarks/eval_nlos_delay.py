@@ -21,14 +21,14 @@ import numpy as np
 def evaluate(rec_dir: Path) -> None:
     from skyfactor.estimation.wls import WlsSettings, solve_wls
     from skyfactor.experiments.dataset import load_dataset, read_signal_truth
-    from skyfactor.experiments.pipeline import NLOS, PipelineSettings, run_perception
+    from skyfactor.experiments.pipeline import NLOS, PipelineSettings, filled_positions, run_perception
     from skyfactor.experiments.spp import load_rinex
 
     config = load_dataset(rec_dir / "dataset.toml")
     ws = WlsSettings(systems=tuple(config.systems))
     _, nav, table = load_rinex(config.obs, config.nav, ws.systems)
     ref = solve_wls(table, nav.iono_gps, ws, iono_bds=nav.iono_bds)
-    p = np.where(np.isfinite(ref.p_ecef_m), ref.p_ecef_m, np.nanmedian(ref.p_ecef_m, axis=0))
+    p = filled_positions(ref)
     perc, _ = run_perception(table, p, config, ws, PipelineSettings(progress=False))
     assert config.truth is not None and config.truth.signals is not None
     sig = read_signal_truth(config.truth.signals)

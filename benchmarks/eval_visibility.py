@@ -44,13 +44,18 @@ def _evaluate(rec_dir: Path, methods: list[str], max_epochs: int, elev_mask_deg:
     assert cam is not None
     out = []
     from skyfactor.estimation.wls import WlsSettings, solve_wls
-    from skyfactor.experiments.pipeline import PipelineSettings, camera_aligned_heading, record_el_az
+    from skyfactor.experiments.pipeline import (
+        PipelineSettings,
+        camera_aligned_heading,
+        filled_positions,
+        record_el_az,
+    )
     from skyfactor.experiments.spp import load_rinex
 
     _, nav, table = load_rinex(config.obs, config.nav, config.systems)
     ws = WlsSettings(systems=tuple(config.systems))
     ref = solve_wls(table, nav.iono_gps, ws, iono_bds=nav.iono_bds)
-    p_ref = np.where(np.isfinite(ref.p_ecef_m), ref.p_ecef_m, np.nanmedian(ref.p_ecef_m, axis=0))
+    p_ref = filled_positions(ref)
     el_r, az_r = record_el_az(table, p_ref)
     in_view = table.sv_ok & np.isfinite(el_r) & (np.nan_to_num(el_r, nan=-1.0) >= ws.elev_mask_rad)
     with SensorBag(config, table.week, table.tow_s) as gbag:

@@ -42,7 +42,7 @@ from ..gnss.epoch import MeasurementTable
 from ..gnss.frames import ecef_to_llh
 from ._records import evaluate_records
 from .solution import EpochStatus, Solution
-from .wls import WlsSettings, solve_wls, usable_records, validated_solution
+from .wls import EpochOutputs, WlsSettings, solve_wls, usable_records, validated_solution
 
 __all__ = ["GraphOptimizer", "GraphSettings", "GraphStart", "RobustKernel", "solve_graph"]
 
@@ -211,24 +211,12 @@ def solve_graph(
     var_add = None if var_extra_m2 is None else np.nan_to_num(var_extra_m2, nan=0.0)
     tow_rec = table.tow_s[ep]
 
-    status = np.full(n_ep, EpochStatus.DIVERGED.value, dtype="<U16")
-    reason = np.full(n_ep, "", dtype="<U64")
-    n_iter = np.zeros(n_ep, dtype=np.int64)
-    cov = np.full((n_ep, 3, 3), np.nan)
-    x_out = np.full((n_ep, nx), np.nan)
-    n_used_out = np.zeros(n_ep, dtype=np.int64)
-    chi2 = np.full(n_ep, np.nan)
-    used_out = np.zeros(m, dtype=bool)
-    res_out = np.full(m, np.nan)
-    el_out = np.full(m, np.nan)
-    az_out = np.full(m, np.nan)
-    var_out = np.full(m, np.nan)
-    present_out = np.zeros((n_ep, k_sys), dtype=bool)
-
     n_base = np.bincount(ep[base_ok], minlength=n_ep)
     no_meas = n_base == 0
-    status[no_meas] = EpochStatus.NO_MEASUREMENTS.value
-    reason[no_meas] = "no usable measurement"
+    out = EpochOutputs.empty(n_ep, m, nx, k_sys, n_base)
+    status, reason, n_iter, cov, x_out, chi2 = out.status, out.reason, out.n_iter, out.cov, out.x, out.chi2
+    n_used_out, present_out, used_out, res_out = out.n_used, out.present, out.used, out.res
+    el_out, az_out, var_out = out.el, out.az, out.var
 
     robust = settings.kernel is not RobustKernel.NONE
     m_est: Any = m_estimator(settings.kernel, settings.kernel_value) if robust else None
@@ -384,24 +372,7 @@ def solve_graph(
                 prev_x, prev_t = last_x, last_t
             last_x, last_t = x_out[c0 + ok_chunk[-1]].copy(), float(t_ep[c0 + ok_chunk[-1]])
 
-    return validated_solution(
-        estimator or settings.estimator_name,
-        table,
-        ws,
-        status=status,
-        reason=reason,
-        x_out=x_out,
-        cov=cov,
-        n_used=n_used_out,
-        present=present_out,
-        chi2=chi2,
-        n_iter=n_iter,
-        used=used_out,
-        res=res_out,
-        el=el_out,
-        az=az_out,
-        var=var_out,
-    )
+    return validated_solution(estimator or settings.estimator_name, table, ws, out)
 
 
 def _wls_start(

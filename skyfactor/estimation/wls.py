@@ -25,6 +25,7 @@ from .solution import EpochStatus, Solution
 
 __all__ = [
     "CHI2_TABLE_999",
+    "EpochOutputs",
     "WlsSettings",
     "batched_dops",
     "chi2_threshold",
@@ -210,24 +211,12 @@ def _solve_wls_batch(
     x = np.zeros((n_ep, nx))
     if x0_ecef_m is not None:
         x[:, :3] = np.nan_to_num(x0_ecef_m, nan=0.0)
-    status = np.full(n_ep, EpochStatus.DIVERGED.value, dtype="<U16")
-    reason = np.full(n_ep, "", dtype="<U64")
-    n_iter = np.zeros(n_ep, dtype=np.int64)
-    cov = np.full((n_ep, 3, 3), np.nan)
-    x_out = np.full((n_ep, nx), np.nan)
-    n_used_out = np.zeros(n_ep, dtype=np.int64)
-    chi2 = np.full(n_ep, np.nan)
-    used_out = np.zeros(m, dtype=bool)
-    res_out = np.full(m, np.nan)
-    el_out = np.full(m, np.nan)
-    az_out = np.full(m, np.nan)
-    var_out = np.full(m, np.nan)
-    sys_present_out = np.zeros((n_ep, k_sys), dtype=bool)
-
     n_base = np.bincount(ep[base_ok], minlength=n_ep)
     no_meas = n_base == 0
-    status[no_meas] = EpochStatus.NO_MEASUREMENTS.value
-    reason[no_meas] = "no usable measurement"
+    out = EpochOutputs.empty(n_ep, m, nx, k_sys, n_base)
+    status, reason, n_iter, cov, x_out, chi2 = out.status, out.reason, out.n_iter, out.cov, out.x, out.chi2
+    n_used_out, sys_present_out, used_out, res_out = out.n_used, out.present, out.used, out.res
+    el_out, az_out, var_out = out.el, out.az, out.var
     active = ~no_meas
 
     for it in range(settings.max_iter):
@@ -345,44 +334,69 @@ def _solve_wls_batch(
         for i in np.flatnonzero(active):
             reason[i] = f"not converged in {settings.max_iter} iterations"
 
-    return validated_solution(
-        estimator,
-        table,
-        settings,
-        status=status,
-        reason=reason,
-        x_out=x_out,
-        cov=cov,
-        n_used=n_used_out,
-        present=sys_present_out,
-        chi2=chi2,
-        n_iter=n_iter,
-        used=used_out,
-        res=res_out,
-        el=el_out,
-        az=az_out,
-        var=var_out,
-    )
+    return validated_solution(estimator, table, settings, out)
+
+
+@dataclass(frozen=True)
+class EpochOutputs:
+    """What a per-epoch estimator fills in place (E epochs, M records, N states) for :func:`validated_solution`."""
+
+    status: npt.NDArray[np.str_]
+    """(E,) :class:`EpochStatus` values (``diverged`` until solved, ``no_measurements`` from the start)."""
+    reason: npt.NDArray[np.str_]
+    """(E,) why an epoch is not ``ok``."""
+    n_iter: npt.NDArray[np.int64]
+    """(E,) iterations."""
+    cov: FloatArray
+    """(E, 3, 3) position covariance [m^2]."""
+    x: FloatArray
+    """(E, N) position and clocks [m]."""
+    n_used: npt.NDArray[np.int64]
+    """(E,) records used."""
+    present: npt.NDArray[np.bool_]
+    """(E, K) constellations with records in the epoch."""
+    chi2: FloatArray
+    """(E,) weighted sum of squared residuals."""
+    used: npt.NDArray[np.bool_]
+    """(M,) record used."""
+    res: FloatArray
+    """(M,) post-fit residual [m]."""
+    el: FloatArray
+    """(M,) elevation [rad]."""
+    az: FloatArray
+    """(M,) azimuth [rad]."""
+    var: FloatArray
+    """(M,) variance [m^2]."""
+
+    @classmethod
+    def empty(
+        cls, n_epochs: int, n_records: int, n_states: int, n_systems: int, n_base: npt.ArrayLike
+    ) -> EpochOutputs:
+        """Blank outputs; epochs with no usable record (``n_base`` (E,) == 0) are ``no_measurements``."""
+        e, m = n_epochs, n_records
+        out = cls(
+            status=np.full(e, EpochStatus.DIVERGED.value, dtype="<U16"),
+            reason=np.full(e, "", dtype="<U64"),
+            n_iter=np.zeros(e, dtype=np.int64),
+            cov=np.full((e, 3, 3), np.nan),
+            x=np.full((e, n_states), np.nan),
+            n_used=np.zeros(e, dtype=np.int64),
+            present=np.zeros((e, n_systems), dtype=bool),
+            chi2=np.full(e, np.nan),
+            used=np.zeros(m, dtype=bool),
+            res=np.full(m, np.nan),
+            el=np.full(m, np.nan),
+            az=np.full(m, np.nan),
+            var=np.full(m, np.nan),
+        )
+        no_meas = np.asarray(n_base) == 0
+        out.status[no_meas] = EpochStatus.NO_MEASUREMENTS.value
+        out.reason[no_meas] = "no usable measurement"
+        return out
 
 
 def validated_solution(
-    estimator: str,
-    table: MeasurementTable,
-    ws: WlsSettings,
-    *,
-    status: npt.NDArray[np.str_],
-    reason: npt.NDArray[np.str_],
-    x_out: FloatArray,
-    cov: FloatArray,
-    n_used: npt.NDArray[np.int64],
-    present: npt.NDArray[np.bool_],
-    chi2: FloatArray,
-    n_iter: npt.NDArray[np.int64],
-    used: npt.NDArray[np.bool_],
-    res: FloatArray,
-    el: FloatArray,
-    az: FloatArray,
-    var: FloatArray,
+    estimator: str, table: MeasurementTable, ws: WlsSettings, out: EpochOutputs
 ) -> Solution:
     """Validate per-epoch estimates and assemble the :class:`Solution` (shared by WLS and the per-epoch graph).
 
@@ -390,6 +404,8 @@ def validated_solution(
     ``chi2_reject`` the chi-square test of the whitened residuals must pass. ``status`` and ``reason`` are
     updated in place; position, clocks and covariance are blanked for epochs that are not ``ok``.
     """
+    status, reason, chi2 = out.status, out.reason, out.chi2
+    used, el, az, n_used, present = out.used, out.el, out.az, out.n_used, out.present
     n_ep = table.n_epochs
     ep = table.epoch_index
     ok = status == EpochStatus.OK.value
@@ -415,19 +431,19 @@ def validated_solution(
         tow_s=table.tow_s.copy(),
         status=status,
         reason=reason,
-        p_ecef_m=np.where(ok[:, None], x_out[:, :3], np.nan),
-        clock_m=np.where(ok[:, None] & present, x_out[:, 3:], np.nan),
-        cov_ecef_m2=np.where(ok[:, None, None], cov, np.nan),
+        p_ecef_m=np.where(ok[:, None], out.x[:, :3], np.nan),
+        clock_m=np.where(ok[:, None] & present, out.x[:, 3:], np.nan),
+        cov_ecef_m2=np.where(ok[:, None, None], out.cov, np.nan),
         n_sats=np.where(ok, n_used, 0),
         dops=dops,
         chi2=chi2,
         chi2_threshold=thr,
-        n_iter=n_iter,
-        residual_m=res,
+        n_iter=out.n_iter,
+        residual_m=out.res,
         used=used & ok[ep],
         el_rad=el,
         az_rad=az,
-        var_m2=var,
+        var_m2=out.var,
     )
 
 

@@ -243,17 +243,6 @@ class VisibilityResult:
         return mx.visibility_metrics(pred[p.in_view], self.signal_class[p.in_view])
 
 
-def _fill_forward(p_ecef_m: FloatArray, ok: BoolArray) -> FloatArray:
-    """(E, 3) positions with unsolved epochs taken from the last solved one (the first before it)."""
-    out = np.full(p_ecef_m.shape, np.nan)
-    if not np.any(ok):
-        return out
-    idx = np.where(ok, np.arange(ok.size), -1)
-    last = np.maximum.accumulate(idx)
-    last[last < 0] = int(np.flatnonzero(ok)[0])
-    return np.asarray(p_ecef_m[last])
-
-
 def _with_detail(kind: UnknownReason | str, detail: str) -> str:
     return f"{kind} ({detail})" if detail else str(kind)
 
@@ -398,7 +387,7 @@ def perceive_dataset(
     from ..estimation.wls import WlsSettings, solve_wls
     from ..gnss.constellation import parse_systems
     from .dataset import DatasetConfig, load_dataset, read_signal_truth
-    from .pipeline import PipelineSettings, run_perception
+    from .pipeline import PipelineSettings, filled_positions, run_perception
     from .spp import load_rinex
 
     t0 = time.perf_counter()
@@ -433,7 +422,7 @@ def perceive_dataset(
     t2 = time.perf_counter()
     settings = PipelineSettings(visibility_method=method, sky_image_samples=0, progress=progress)
     lidar_used = lidar is True or (lidar is None and config.topics.points in bag_topics)
-    p_ref = _fill_forward(ref.p_ecef_m, ref.ok)
+    p_ref = filled_positions(ref)
     perception, _ = run_perception(table, p_ref, config, ws, settings, need_lidar=lidar_used)
     t3 = time.perf_counter()
     warnings += list(perception.notes)

@@ -68,6 +68,7 @@ __all__ = [
     "RunResult",
     "SkySample",
     "evaluate",
+    "filled_positions",
     "heading_sigma_deg",
     "not_applicable_solution",
     "parse_methods",
@@ -352,7 +353,7 @@ def record_el_az(table: MeasurementTable, p_rx_ecef_m: FloatArray) -> tuple[Floa
     return el, az
 
 
-def _filled_positions(sol: Solution) -> FloatArray:
+def filled_positions(sol: Solution) -> FloatArray:
     """(E, 3) solved positions, gaps filled with the previous solution (the first one before it)."""
     ok = sol.ok
     out = np.full((sol.n_epochs, 3), np.nan)
@@ -549,6 +550,8 @@ def camera_aligned_heading(
     With a sky camera: the heading offset that puts the strong signals in the sky and the weak ones behind
     the buildings (:mod:`skyfactor.perception.heading`). Without one: against the Doppler course over ground
     (:func:`aligned_heading`). Epochs where neither finds enough evidence keep the raw AHRS heading.
+    The main perception pass decodes and segments the images again: keeping every epoch's segmentation
+    would cost about 0.5 MB per epoch on long recordings.
     """
     from ..perception import heading as hs
     from ..perception.sky import FisheyeCircle, segment_sky, sky_settings_for
@@ -1093,7 +1096,7 @@ def run_dataset(config: DatasetConfig, settings: PipelineSettings = PipelineSett
     t_ref = time.perf_counter() - t1
     t2 = time.perf_counter()
     perception, samples = run_perception(
-        table, _filled_positions(reference), config, ws, settings,
+        table, filled_positions(reference), config, ws, settings,
         need_lidar=any(m in USES_LIDAR for m in settings.methods),
     )  # fmt: skip
     t_perc = time.perf_counter() - t2

@@ -343,6 +343,21 @@ def estimate_reflection(
     )[0]
 
 
+def _plane_hits(
+    F: _FacadeArrays, o_h: FloatArray, v_h: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Where the horizontal ray ``o_h + t v_h`` meets each facade's plane: ``(n . v_h, t, X, along, length)``
+    (K,) each (X (K, 2); ``along`` = position of X along the segment from end a; ``t`` inf/NaN if parallel)."""
+    den = F.n @ v_h
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.einsum("kj,kj->k", F.n, F.a - o_h) / den
+    X = o_h + np.where(np.isfinite(t), t, 0.0)[:, None] * v_h
+    seg = F.b - F.a
+    length = np.linalg.norm(seg, axis=1)
+    along = np.einsum("kj,kj->k", X - F.a, seg) / np.maximum(length, 1e-9)
+    return np.asarray(den), np.asarray(t), X, np.asarray(along), np.asarray(length)
+
+
 def _crosses(
     F: _FacadeArrays,
     scan: FacadeScan,
@@ -356,13 +371,7 @@ def _crosses(
 ) -> bool:
     """Does the ray ``(o_h + tau v_h, z_o + tau tan_e)``, ``0 < tau < tau_max``, cross a facade other than
     ``skip`` inside its extent (shrunk by 0.3 m, so neighbours at a corner do not count) and below ``top``?"""
-    den = F.n @ v_h  # (K,)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.einsum("kj,kj->k", F.n, F.a - o_h) / den
-    X = o_h + np.where(np.isfinite(tau), tau, 0.0)[:, None] * v_h
-    seg = F.b - F.a
-    length = np.linalg.norm(seg, axis=1)
-    t_al = np.einsum("kj,kj->k", X - F.a, seg) / np.maximum(length, 1e-9)
+    _, tau, X, t_al, length = _plane_hits(F, o_h, v_h)
     h = z_o + tau * tan_e - scan.ground.z_m(X)
     hit = (
         np.isfinite(tau)
@@ -505,13 +514,8 @@ def _ray_hit(
 ) -> tuple[int, float]:
     """First facade (other than ``skip``) whose front the horizontal ray ``o_h + t v_h`` meets inside its
     extent (``margin_m`` beyond the ends allowed), and the range ``t``; ``(-1, inf)`` when none."""
-    den = F.n @ v_h  # < 0: the ray meets the facade's front (normals point away from the facade)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.einsum("kj,kj->k", F.n, F.a - o_h) / den
-    X = o_h + np.where(np.isfinite(t), t, 0.0)[:, None] * v_h
-    seg = F.b - F.a
-    length = np.linalg.norm(seg, axis=1)
-    t_al = np.einsum("kj,kj->k", X - F.a, seg) / np.maximum(length, 1e-9)
+    den, t, _, t_al, length = _plane_hits(F, o_h, v_h)
+    # den < 0: the ray meets the facade's front (normals point away from the facade)
     ok = (den < -1e-6) & np.isfinite(t) & (t > 0.05) & (t_al >= -margin_m) & (t_al <= length + margin_m)
     if 0 <= skip < ok.size:
         ok[skip] = False

@@ -433,6 +433,16 @@ def _odd(x: float, minimum: int = 3) -> int:
     return k if k % 2 == 1 else k + 1
 
 
+def _resolve_circle(img: UInt8Array, circle: FisheyeCircle | float | None) -> FisheyeCircle:
+    """The region of interest: the given circle, a centred one of the given radius, or the detected one."""
+    if circle is None:
+        return detect_circle(img)
+    if isinstance(circle, FisheyeCircle):
+        return circle
+    h, w = img.shape[:2]
+    return FisheyeCircle.centred(h, w, float(circle))
+
+
 def _work_square(
     img: UInt8Array, circle: FisheyeCircle, n: int
 ) -> tuple[UInt8Array, tuple[float, float], float]:
@@ -578,12 +588,7 @@ def segment_sky(
 
     img, notes = _check_image(image)
     h, w = img.shape[:2]
-    if circle is None:
-        circ = detect_circle(img)
-    elif isinstance(circle, FisheyeCircle):
-        circ = circle
-    else:
-        circ = FisheyeCircle.centred(h, w, float(circle))
+    circ = _resolve_circle(img, circle)
     if not circ.radius_px > 4.0:
         raise SkyImageError(f"the fish-eye circle radius {circ.radius_px!r} px is too small")
     if len(settings.weights) not in (N_LINEAR_WEIGHTS, N_QUADRATIC_WEIGHTS):
@@ -643,12 +648,7 @@ def segment_sky_paper(
 
     img, _ = _check_image(image)
     h, w = img.shape[:2]
-    if circle is None:
-        circ = detect_circle(img)
-    elif isinstance(circle, FisheyeCircle):
-        circ = circle
-    else:
-        circ = FisheyeCircle.centred(h, w, float(circle))
+    circ = _resolve_circle(img, circle)
     grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
     inside = circ.mask(h, w)
     grey = np.where(inside, grey, 0).astype(np.uint8)  # outside the circle is not sky (white there otherwise)
