@@ -24,7 +24,14 @@ from .ephemeris import satellite_clock, satellite_states
 from .navdata import NavData
 from .obsdata import ObsData, UnreadableEpoch, select_signal
 
-__all__ = ["RTKLIB_MAX_PRN", "Epoch", "MeasurementTable", "build_measurements", "carrier_frequency_hz"]
+__all__ = [
+    "RTKLIB_MAX_PRN",
+    "Epoch",
+    "MeasurementTable",
+    "build_measurements",
+    "carrier_frequency_hz",
+    "glonass_channels",
+]
 
 RTKLIB_MAX_PRN: dict[str, int] = {"G": 32, "R": 27, "E": 36, "C": 50, "J": 10, "S": 58, "I": 14}
 """Highest PRN per system that RTKLIB EX 2.5 processes (``MAXPRN*`` in rtklib.h; QZSS J01-J10, SBAS S20-S58).
@@ -57,6 +64,31 @@ def carrier_frequency_hz(
         k = np.zeros(sys_arr.shape) if glo_channel is None else np.asarray(glo_channel, dtype=np.float64)
         f[glo] = FREQ_G1_HZ + np.nan_to_num(k[glo], nan=0.0) * FREQ_G1_STEP_HZ
     return f
+
+
+def glonass_channels(
+    sat: npt.NDArray[np.str_], nav: NavData, header_slots: dict[str, int] | None = None
+) -> FloatArray:
+    """FDMA channel k of each GLONASS record (NaN for other systems and where no source gives one).
+
+    As RTKLIB's ``sat2freq``: the channel of the satellite's first navigation record, else the observation
+    header's ``GLONASS SLOT / FRQ #`` (RINEX 3; RINEX 2 headers have none), else none. A satellite without
+    a navigation record has no usable state anyway, so the channel of every usable record comes from the
+    navigation file; the header slot is kept for tools that look at records without ephemerides.
+    """
+    sat_arr = np.asarray(sat).astype(str)
+    k = np.full(sat_arr.shape, np.nan)
+    slots = header_slots or {}
+    from_nav: dict[str, int] = {}
+    glo = nav.glonass
+    if glo is not None:
+        for s_nav, ch in zip(glo.sat.tolist(), glo.freq_channel.tolist(), strict=True):
+            from_nav.setdefault(str(s_nav), int(ch))
+    for s in np.unique(sat_arr[np.char.startswith(sat_arr, "R")]) if sat_arr.size else ():
+        ch = from_nav.get(str(s), slots.get(str(s)))
+        if ch is not None:
+            k[sat_arr == s] = float(ch)
+    return k
 
 
 _RECORD_FIELDS = (
@@ -242,8 +274,7 @@ def build_measurements(
 
     glo_k = None
     if "R" in systems:
-        slots = obs.header.glonass_slots
-        glo_k = np.array([slots.get(str(s), np.nan) for s in sat], dtype=np.float64)
+        glo_k = glonass_channels(sat, nav, obs.header.glonass_slots)
     freq = carrier_frequency_hz(sys_kept, code, glo_k)
 
     p_sv = np.full((n_rec, 3), np.nan)

@@ -1,8 +1,9 @@
 """Acceptance: ``skyfactor spp`` reproduces RTKLIB's single-point solutions on every shared real recording.
 
-Each case runs the CLI exactly as the acceptance criterion states and compares, over epochs both solve, the 3D
-difference (median <= 0.05 m, 95th percentile <= 0.5 m), the solved-epoch sets (within 1 %), and the horizontal
-RMS against the recording's truth (within 5 % of RTKLIB's).
+Each case (the G+C+E run of every recording, and the G+R+C+E run of Nagoya: GLONASS with its FDMA channels
+and its own clock) runs the CLI exactly as the acceptance criterion states and compares, over epochs both
+solve, the 3D difference (median <= 0.05 m, 95th percentile <= 0.5 m), the solved-epoch sets (within 1 %), and
+the horizontal RMS against the recording's truth (within 5 % of RTKLIB's).
 """
 
 from __future__ import annotations
@@ -52,15 +53,27 @@ def _horizontal_rms(p: np.ndarray, truth: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(enu[:, :2] ** 2, axis=1))))
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_spp_matches_rtklib(name: str, tmp_path: Path, real_data: Callable[..., Path]) -> None:
+RUNS = [(name, "G,C,E", "rtklib_spp.pos") for name in sorted(CASES)] + [
+    (
+        "nagoya_static_20240624_mosaicx5",
+        "G,R,C,E",
+        "rtklib_spp_grce.pos",
+    ),  # GLONASS: FDMA channels, own clock
+]
+
+
+@pytest.mark.parametrize(("name", "systems", "reference"), RUNS)
+def test_spp_matches_rtklib(
+    name: str, systems: str, reference: str, tmp_path: Path, real_data: Callable[..., Path]
+) -> None:
     folder = real_data(name)
+    ref_path = real_data(name, reference)
     obs, navs = CASES[name]
     out = tmp_path / "out.pos"
     args = [str(folder / obs), *[str(folder / n) for n in navs], "-o", str(out), "--ecef"]
-    rc = main(["spp", *args, "--systems", "G,C,E", "--elev-mask-deg", "15", "--weighting", "rtklib", "-q"])
+    rc = main(["spp", *args, "--systems", systems, "--elev-mask-deg", "15", "--weighting", "rtklib", "-q"])
     assert rc == 0
-    ours, ref = read_pos(out), read_pos(folder / "rtklib_spp.pos")
+    ours, ref = read_pos(out), read_pos(ref_path)
     ka = np.round(ours.week * 604800 + ours.tow_s, 1)
     kb = np.round(ref.week * 604800 + ref.tow_s, 1)
     _, ia, ib = np.intersect1d(ka, kb, return_indices=True)
