@@ -2,7 +2,8 @@
 
 Modules: :mod:`.config` (the settings dataclasses), :mod:`.loader` (``load_dataset``), :mod:`.toml_doc`
 (checked TOML access), :mod:`.data_root` (``$SKYFACTOR_DATA``), :mod:`.truth` (trajectory and signal truth),
-:mod:`.time_match` (GPS seconds and nearest matching) and :mod:`.bag` (the sensor bag). Re-exports their
+:mod:`.time_match` (GPS seconds and nearest matching), :mod:`.bag` (the sensor bag) and :mod:`.bag_gnss`
+(raw u-blox measurements in a bag, message definitions in :mod:`.ublox_msgs`). Re-exports their
 public names. Cheap to import: rosbags, cv2 and open3d are imported only where a bag is opened or a
 message decoded.
 """
@@ -12,6 +13,8 @@ from .config import (
     DEFAULT_TOPICS,
     CameraConfig,
     DatasetConfig,
+    GnssConfig,
+    GnssSource,
     ImuConfig,
     LidarConfig,
     SensorsConfig,
@@ -32,6 +35,8 @@ __all__ = [
     "CameraConfig",
     "DatasetConfig",
     "FrameStatus",
+    "GnssConfig",
+    "GnssSource",
     "ImuConfig",
     "LidarConfig",
     "SensorBag",

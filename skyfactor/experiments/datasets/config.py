@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from .ublox_msgs import DEFAULT_RAWX_TOPIC
+
 if TYPE_CHECKING:
     from ...perception.camera import CameraMount
     from ...perception.camera_models import CameraModel
@@ -18,6 +20,8 @@ __all__ = [
     "DEFAULT_TOPICS",
     "CameraConfig",
     "DatasetConfig",
+    "GnssConfig",
+    "GnssSource",
     "ImuConfig",
     "LidarConfig",
     "SensorsConfig",
@@ -58,6 +62,27 @@ class TruthConfig:
     """Signal truth file (``week,tow,sat,class,extra_delay_m,...``), when the recording has one."""
     tolerance_s: float = 0.1
     """A truth sample matches an epoch when within this [s] (receiver epochs may be stamped x.997 s)."""
+
+
+class GnssSource(StrEnum):
+    """``[gnss] source``: where the GNSS observations come from."""
+
+    RINEX = "rinex"
+    """The RINEX observation file ``[dataset] obs`` (the default)."""
+    BAG = "bag"
+    """``ublox_msgs/RxmRAWX`` messages in a ROS bag (:mod:`.bag_gnss`)."""
+
+
+@dataclass(frozen=True)
+class GnssConfig:
+    """``[gnss]``: the source of the GNSS observations (navigation data always comes from ``[dataset] nav``)."""
+
+    source: GnssSource = GnssSource.RINEX
+    """RINEX file or bag."""
+    bag: Path | None = None
+    """The bag with the raw measurements (absolute; ``[gnss] bag``, default the ``[sensors]`` bag)."""
+    topic: str = DEFAULT_RAWX_TOPIC
+    """Topic of the ``ublox_msgs/RxmRAWX`` messages (default the u-blox driver's)."""
 
 
 @dataclass(frozen=True)
@@ -142,7 +167,7 @@ class DatasetConfig:
     source: Path
     """The dataset file."""
     obs: Path
-    """RINEX observation file."""
+    """RINEX observation file (the bag with ``[gnss] source = "bag"``)."""
     nav: tuple[Path, ...]
     """RINEX navigation files."""
     systems: tuple[str, ...] = ("G", "C", "E")
@@ -163,6 +188,8 @@ class DatasetConfig:
     """GNSS antenna in the body frame [m] (``[extrinsics] gnss_antenna_m``); None: at the LiDAR origin."""
     meta: dict[str, Any] = field(default_factory=dict)
     """Free metadata of ``[dataset]`` (``simulated``, ``seed``, ``scene``)."""
+    gnss: GnssConfig = GnssConfig()
+    """Source of the observations; with ``source = "bag"``, ``obs`` is the bag."""
 
     @property
     def topics(self) -> TopicsConfig:
@@ -182,6 +209,12 @@ class DatasetConfig:
                 k: v if isinstance(v, str | int | float | bool) else str(v) for k, v in self.meta.items()
             },
         }
+        if self.gnss.source is GnssSource.BAG:
+            out["gnss"] = {
+                "source": self.gnss.source.value,
+                "bag": str(self.gnss.bag),
+                "topic": self.gnss.topic,
+            }
         if self.truth is not None:
             t = self.truth
             out["truth"] = {

@@ -12,6 +12,11 @@ writes a complete one beside each recording (:mod:`skyfactor.experiments.simulat
     max_prn = { C = 63 }              # highest PRN per system (default RTKLIB's)
     # simulated, seed, scene: free metadata of simulated recordings
 
+    [gnss]                            # optional: where the observations come from
+    source = "rinex"                  # | "bag": ublox_msgs/RxmRAWX messages of a ROS1 / ROS2 bag (then no obs)
+    bag = "sensors.bag"               # the bag (default: [sensors] bag)
+    topic = "/ublox/rxmraw"           # the u-blox driver's raw-measurement topic (default shown)
+
     [truth]                           # only the metrics read it
     format = "week_tow_llh_csv"       # | "static_llh" (llh = [lat_deg, lon_deg, h_m]) | "static_ecef" (xyz = [...])
     path = "groundTruth_TST.csv"      # | "skyfactor" (the simulator's truth/trajectory.csv)
@@ -77,6 +82,8 @@ from .config import (
     DEFAULT_TOPICS,
     CameraConfig,
     DatasetConfig,
+    GnssConfig,
+    GnssSource,
     ImuConfig,
     LidarConfig,
     SensorsConfig,
@@ -105,9 +112,10 @@ _KEYS: dict[str, set[str]] = {
     },
     "lidar": {"model", "rate_hz", "max_range_m", "frame", "T_body_lidar"},
     "imu": {"rate_hz", "orientation", "heading_noise_deg", "forward_axis", "heading_offset_deg"},
+    "gnss": {"source", "bag", "topic"},
     "extrinsics": {"gnss_antenna_m", "camera_m", "camera_rotation_deg", "lidar_m", "lidar_yaw_deg", "imu_m"},
 }  # fmt: skip
-_TOP_TABLES = ("dataset", "truth", "sensors", "camera", "lidar", "imu", "extrinsics")
+_TOP_TABLES = ("dataset", "gnss", "truth", "sensors", "camera", "lidar", "imu", "extrinsics")
 
 
 def load_dataset(path: str | Path) -> DatasetConfig:
@@ -147,7 +155,8 @@ def load_dataset(path: str | Path) -> DatasetConfig:
     if ds is None:
         raise InputFileError(p, "no [dataset] table; it must name at least obs and nav")
     name = doc.str_("dataset", ds, "name", default=p.parent.name or p.stem)
-    obs = doc.file("dataset", ds, "obs")
+    gnss = _gnss_config(doc, ds)
+    obs = doc.file("dataset", ds, "obs") if gnss.bag is None else gnss.bag
     nav_v = ds.get("nav")
     if isinstance(nav_v, str):
         nav_v = [nav_v]
@@ -193,6 +202,7 @@ def load_dataset(path: str | Path) -> DatasetConfig:
         imu=_imu_config(doc),
         antenna_body_m=None if ant is None else (ant[0], ant[1], ant[2]),
         meta={k: ds[k] for k in ("simulated", "seed", "scene", "description") if k in ds},
+        gnss=gnss,
     )
 
 
@@ -232,6 +242,45 @@ def _informational(
     for key, (lo, hi) in numbers.items():
         if key in t:
             doc.float_(table, t, key, None, lo, hi, above=True)
+
+
+def _gnss_config(doc: TomlDoc, ds: dict[str, Any]) -> GnssConfig:
+    """``[gnss]``: RINEX (``[dataset] obs``) or a bag's RxmRAWX messages (then ``obs`` must not be given)."""
+    t = doc.table("gnss")
+    if t is None:
+        return GnssConfig()
+    src = doc.str_("gnss", t, "source", GnssSource.RINEX.value)
+    try:
+        source = GnssSource(src)
+    except ValueError:
+        choices = ", ".join(f"'{s.value}'" for s in GnssSource)
+        raise doc.error("gnss", "source", f"must be one of {choices}, got {src!r}") from None
+    topic = doc.str_("gnss", t, "topic", GnssConfig.topic)
+    if not topic.startswith("/"):
+        raise doc.error(
+            "gnss", "topic", f"must be an absolute ROS topic name starting with '/', got {topic!r}"
+        )
+    if source is GnssSource.RINEX:
+        extra = sorted({"bag", "topic"} & set(t))
+        if extra:
+            raise doc.error(
+                "gnss", extra[0], 'is only used with source = "bag"; remove it or set source = "bag"'
+            )
+        return GnssConfig()
+    if "obs" in ds:
+        raise doc.error(
+            "dataset",
+            "obs",
+            'is given with [gnss] source = "bag"; the observations come from the bag, remove one',
+        )
+    if "bag" in t:
+        bag = doc.file("gnss", t, "bag")
+    else:
+        sensors = doc.table("sensors") or {}
+        if "bag" not in sensors:
+            raise doc.error("gnss", "source", '"bag" needs [gnss] bag (or [sensors] bag): the bag to read')
+        bag = doc.file("sensors", sensors, "bag")
+    return GnssConfig(source=source, bag=bag, topic=topic)
 
 
 def _truth_config(doc: TomlDoc) -> TruthConfig | None:

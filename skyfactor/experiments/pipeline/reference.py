@@ -54,7 +54,12 @@ def load_inputs(config: DatasetConfig, ws: WlsSettings, *, position_truth: bool 
     from ..datasets import read_signal_truth, read_truth
     from ..spp import load_rinex
 
-    obs, nav, table = load_rinex(config.obs, config.nav, ws.systems, max_prn=config.max_prn or None)
+    if config.gnss.source == "bag":  # [gnss] source = "bag": ublox_msgs/RxmRAWX messages
+        from ..datasets.bag_gnss import load_bag_gnss
+
+        obs, nav, table = load_bag_gnss(config, ws.systems)
+    else:
+        obs, nav, table = load_rinex(config.obs, config.nav, ws.systems, max_prn=config.max_prn or None)
     warnings = [str(w) for w in (*getattr(obs, "warnings", ()), *getattr(nav, "warnings", ()))]
     e = table.n_epochs
     truth_ecef = np.full((e, 3), np.nan)
