@@ -10,6 +10,16 @@ Positioning (per method, over the E_t epochs that have truth):
 - ``mean_2d_m``, ``std_2d_m`` (population, ddof = 0), ``max_2d_m``, ``rms_2d_m = sqrt(mean(e_2d^2))``,
   ``p95_2d_m`` (linear interpolation between order statistics, ``numpy.percentile``) over the solved ones;
 - ``availability = solved / E_t`` (0..1) and ``epochs_solved``.
+
+Covariance consistency (per method, over the solved epochs with truth; :func:`consistency_metrics`), from the
+horizontal block ``P`` of the reported position covariance rotated to ENU and the horizontal error ``e``:
+
+- ``nees_2d = e^T P^-1 e`` (chi-square with 2 degrees of freedom when the covariance is honest: mean 2);
+- ``coverage_95_2d``: the fraction with ``nees_2d <= chi2_2(0.95) = -2 ln 0.05 = 5.991``, i.e. inside the
+  reported 95 % error ellipse (0.95 when honest; much less: the covariance is too small). An epoch whose
+  covariance is missing, not finite or not positive definite counts as outside (it reported no usable
+  uncertainty) and is left out of the mean NEES;
+- ``mean_nees_2d``: the mean of ``nees_2d``.
 """
 
 from __future__ import annotations
@@ -22,7 +32,11 @@ import numpy.typing as npt
 from ...gnss.frames import ecef_to_llh
 
 __all__ = [
+    "CHI2_2DOF_95",
+    "CONSISTENCY_KEYS",
     "POSITIONING_KEYS",
+    "consistency_metrics",
+    "enu_covariances",
     "enu_errors",
     "nlos_correction_metrics",
     "positioning_metrics",
@@ -46,6 +60,74 @@ POSITIONING_KEYS = (
 """Keys of one method's entry in ``metrics.json``, in the contract's order."""
 
 
+CONSISTENCY_KEYS = ("coverage_95_2d", "mean_nees_2d")
+"""Keys :func:`consistency_metrics` adds to a method's entry in ``metrics.json``."""
+
+CHI2_2DOF_95 = -2.0 * float(np.log(0.05))
+"""95 % quantile of the chi-square distribution with 2 degrees of freedom (5.991)."""
+
+
+def enu_covariances(cov_ecef_m2: npt.ArrayLike, p_ecef_m: npt.ArrayLike) -> FloatArray:
+    """Covariances ``(E, 3, 3)`` [m^2] rotated from ECEF to the ENU frame at ``p_ecef_m`` ``(E, 3)``.
+
+    ``C_enu = R C_ecef R^T`` with ``R`` the rows of :func:`skyfactor.gnss.frames.rot_enu_ecef`; NaN rows of
+    ``p_ecef_m`` give NaN matrices.
+    """
+    cov = np.asarray(cov_ecef_m2, dtype=np.float64).reshape(-1, 3, 3)
+    p = np.atleast_2d(np.asarray(p_ecef_m, dtype=np.float64))
+    out = np.full(cov.shape, np.nan)
+    ok = np.all(np.isfinite(p), axis=1)
+    if not np.any(ok):
+        return out
+    r = _rot_enu_ecef(p[ok])
+    out[ok] = np.einsum("eij,ejk,elk->eil", r, cov[ok], r)
+    return out
+
+
+def _rot_enu_ecef(p_ecef_m: FloatArray) -> FloatArray:
+    """(E, 3, 3) rows of R_enu_ecef at each ECEF point (skyfactor.gnss.frames.rot_enu_ecef, vectorised)."""
+    llh = np.atleast_2d(ecef_to_llh(p_ecef_m))
+    lat, lon = llh[:, 0], llh[:, 1]
+    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
+    return np.stack(
+        [
+            np.stack([-so, co, np.zeros_like(so)], axis=1),
+            np.stack([-sl * co, -sl * so, cl], axis=1),
+            np.stack([cl * co, cl * so, sl], axis=1),
+        ],
+        axis=1,
+    )
+
+
+def consistency_metrics(
+    err_enu_m: npt.ArrayLike, cov_enu_m2: npt.ArrayLike, has_truth: npt.ArrayLike, solved: npt.ArrayLike
+) -> dict[str, Any]:
+    """Horizontal covariance consistency of one method (module docstring): ``coverage_95_2d``, ``mean_nees_2d``.
+
+    ``err_enu_m`` ``(E, 3)`` ENU errors, ``cov_enu_m2`` ``(E, 3, 3)`` (or ``(E, 2, 2)``) reported covariances in
+    the same frame; over the epochs that are solved, have truth and a finite error. None when there are none.
+    """
+    err = np.atleast_2d(np.asarray(err_enu_m, dtype=np.float64))
+    cov = np.asarray(cov_enu_m2, dtype=np.float64)
+    cov = cov.reshape(-1, *cov.shape[-2:])[:, :2, :2]
+    sel = (
+        np.asarray(solved, dtype=bool) & np.asarray(has_truth, dtype=bool) & np.all(np.isfinite(err), axis=1)
+    )
+    if not np.any(sel):
+        return {"coverage_95_2d": None, "mean_nees_2d": None}
+    e, p = err[sel, :2], cov[sel]
+    a, b, d = p[:, 0, 0], 0.5 * (p[:, 0, 1] + p[:, 1, 0]), p[:, 1, 1]
+    det = a * d - b * b
+    usable = np.isfinite(a) & np.isfinite(b) & np.isfinite(d) & (a > 0.0) & (det > 0.0)
+    nees = np.full(e.shape[0], np.inf)
+    eu, au, bu, du, detu = e[usable], a[usable], b[usable], d[usable], det[usable]
+    nees[usable] = (du * eu[:, 0] ** 2 - 2.0 * bu * eu[:, 0] * eu[:, 1] + au * eu[:, 1] ** 2) / detu
+    return {
+        "coverage_95_2d": float(np.mean(nees <= CHI2_2DOF_95)),
+        "mean_nees_2d": float(np.mean(nees[usable])) if np.any(usable) else None,
+    }
+
+
 def enu_errors(p_est_ecef_m: npt.ArrayLike, p_true_ecef_m: npt.ArrayLike) -> FloatArray:
     """ENU errors ``(E, 3)`` [m] of estimates ``(E, 3)`` against truth ``(E, 3)``, in each truth point's frame.
 
@@ -57,18 +139,7 @@ def enu_errors(p_est_ecef_m: npt.ArrayLike, p_true_ecef_m: npt.ArrayLike) -> Flo
     ok = np.all(np.isfinite(est), axis=1) & np.all(np.isfinite(tru), axis=1)
     if not np.any(ok):
         return out
-    llh = np.atleast_2d(ecef_to_llh(tru[ok]))
-    lat, lon = llh[:, 0], llh[:, 1]
-    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
-    # rows of R_enu_ecef per epoch (the matrix of skyfactor.gnss.frames.rot_enu_ecef)
-    r = np.stack(
-        [
-            np.stack([-so, co, np.zeros_like(so)], axis=1),
-            np.stack([-sl * co, -sl * so, cl], axis=1),
-            np.stack([cl * co, cl * so, sl], axis=1),
-        ],
-        axis=1,
-    )
+    r = _rot_enu_ecef(tru[ok])
     out[ok] = np.einsum("eij,ej->ei", r, est[ok] - tru[ok])
     return out
 

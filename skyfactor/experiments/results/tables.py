@@ -52,13 +52,15 @@ _POS_ROWS = (
     ("mean_3d_m", "Mean 3D error (m)"),
     ("availability", "Availability"),
     ("epochs_solved", "Epochs solved"),
+    ("coverage_95_2d", "Inside the 95% ellipse (2D)"),
+    ("mean_nees_2d", "Mean NEES 2D (honest: 2)"),
 )
 
 
 def _fmt(v: Any, key: str = "") -> str:
     if v is None:
         return "n/a"
-    if key == "availability":
+    if key in ("availability", "coverage_95_2d"):
         return f"{100.0 * float(v):.1f}%"
     if isinstance(v, int):
         return str(v)
@@ -233,7 +235,9 @@ def comparison_tables(folders: Sequence[FolderMetrics]) -> str:
             for k, f in enumerate(folders)
         ],
     )
-    for key, label in _POS_ROWS[:-1]:
+    for key, label in _POS_ROWS:
+        if key == "epochs_solved":
+            continue
         rows = []
         for m in methods:
             row = [m]
