@@ -76,6 +76,8 @@ def evaluate(
         err = mx.enu_errors(r.solution.p_ecef_m, truth_ecef_m)
         errors[name] = err
         entry = mx.positioning_metrics(err, has_truth, r.solution.ok)
+        cov_enu = mx.enu_covariances(r.solution.cov_ecef_m2, r.solution.p_ecef_m)
+        entry |= mx.consistency_metrics(err, cov_enu, has_truth, r.solution.ok)
         if not r.applicable:
             entry = {k: None for k in entry} | {
                 "epochs_solved": 0,
