@@ -51,6 +51,7 @@ COMMANDS: dict[str, str] = {
     "report": "comparison tables across result folders",
     "sky-mask": "sky masks (PNG, 255 = sky) from fish-eye images",
     "visibility": "LOS/NLOS class and confidence per satellite and epoch",
+    "sweep": "recordings x methods x settings on a process pool or Dask, one report",
 }
 """Sub-command name -> one-line help."""
 
@@ -62,6 +63,7 @@ COMMAND_MODULES: dict[str, str] = {
     "report": "skyfactor.experiments.cli.report",
     "sky-mask": "skyfactor.experiments.cli.sky_mask",
     "visibility": "skyfactor.experiments.cli.visibility",
+    "sweep": "skyfactor.experiments.cli.sweep",
 }
 """Sub-command name -> the module holding its ``add_arguments`` and ``run``."""
 
