@@ -21,7 +21,7 @@ from .obs_codes import SYSTEM_NAMES
 from .obsdata import ObsData, ObsHeader
 from .time import GPS_EPOCH
 
-__all__ = ["write_obs", "write_obs_data"]
+__all__ = ["obs_bytes", "obs_data_bytes", "write_obs", "write_obs_data"]
 
 _GPS_EPOCH_ORDINAL = GPS_EPOCH.toordinal()
 _WEEK_S = int(SECONDS_PER_WEEK)
@@ -78,6 +78,35 @@ def write_obs(
     run_date_utc: _dt.datetime | None = None,
 ) -> None:
     """Write a RINEX 3.04 observation file (plain text; a name ending in ``.gz`` is gzip-compressed).
+
+    The arguments are those of :func:`obs_bytes`, which this writes to ``path``.
+    """
+    p = Path(path)
+    text = obs_bytes(
+        header, week, tow_s, epoch_index, sat, obs, lli=lli, ssi=ssi, flag=flag, clock_offset_s=clock_offset_s,
+        program=program, run_by=run_by, run_date_utc=run_date_utc, compress=p.suffix == ".gz",
+    )  # fmt: skip
+    p.write_bytes(text)
+
+
+def obs_bytes(
+    header: ObsHeader,
+    week: npt.ArrayLike,
+    tow_s: npt.ArrayLike,
+    epoch_index: npt.ArrayLike,
+    sat: npt.ArrayLike,
+    obs: Mapping[str, npt.ArrayLike],
+    *,
+    lli: Mapping[str, npt.ArrayLike] | None = None,
+    ssi: Mapping[str, npt.ArrayLike] | None = None,
+    flag: npt.ArrayLike | None = None,
+    clock_offset_s: npt.ArrayLike | None = None,
+    program: str = "skyfactor",
+    run_by: str = "",
+    run_date_utc: _dt.datetime | None = None,
+    compress: bool = False,
+) -> bytes:
+    """The bytes of a RINEX 3.04 observation file (``compress``: gzip-compressed, as for a ``.gz`` name).
 
     Args:
         header: marker, receiver, antenna, position, interval, GLONASS slots, comments and, per system, the
@@ -199,10 +228,7 @@ def write_obs(
                 parts.append(_obs_field(float(v[r]), int(li[r]), int(si[r])))
             out.append("".join(parts).rstrip() + "\n")
     text = "".join(out).encode("ascii")
-    p = Path(path)
-    if p.suffix == ".gz":
-        text = gzip.compress(text, mtime=0)
-    p.write_bytes(text)
+    return gzip.compress(text, mtime=0) if compress else text
 
 
 def write_obs_data(
@@ -230,3 +256,19 @@ def write_obs_data(
         run_by=run_by,
         run_date_utc=run_date_utc,
     )
+
+
+def obs_data_bytes(
+    data: ObsData,
+    *,
+    program: str = "skyfactor",
+    run_by: str = "",
+    run_date_utc: _dt.datetime | None = None,
+    compress: bool = False,
+) -> bytes:
+    """The RINEX 3.04 bytes of an :class:`ObsData` (what :func:`write_obs_data` writes)."""
+    return obs_bytes(
+        data.header, data.week, data.tow_s, data.epoch_index, data.sat, data.obs, lli=data.lli, ssi=data.ssi,
+        flag=data.flag, clock_offset_s=data.clock_offset_s, program=program, run_by=run_by,
+        run_date_utc=run_date_utc, compress=compress,
+    )  # fmt: skip

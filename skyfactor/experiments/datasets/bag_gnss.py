@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import datetime as dt
 import math
+import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,10 +82,12 @@ __all__ = [
     "DroppedMeasurement",
     "RawxRead",
     "load_bag_gnss",
+    "rawx_messages",
     "rawx_topics",
     "read_rawx",
     "read_rawx_obs",
     "write_rawx_bag",
+    "write_rawx_messages",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -294,8 +297,6 @@ class _FastDecoder:
 
     def decode(self, raw: bytes | memoryview) -> tuple[dict[str, float], bytes]:
         """(head values by canonical name, the bytes of the measurements) of one message."""
-        import struct
-
         buf = memoryview(raw)
         base = 0
         if self.cdr:
@@ -347,6 +348,112 @@ _STRUCT = {"?": "?", "u1": "B", "i1": "b", "u2": "H", "i2": "h", "u4": "I", "i4"
            "f4": "f", "f8": "d"}  # fmt: skip
 
 
+def _ros1_records(data: bytes) -> tuple[list[tuple[dict[str, bytes], bytes]], bool]:
+    """(header fields, data) of each ROS1 bag record in ``data``, and whether it ends cleanly.
+
+    A record cut off by the end of ``data`` comes last with the data that is there (so an uncompressed chunk
+    of a truncated bag still gives its complete messages).
+    """
+    out: list[tuple[dict[str, bytes], bytes]] = []
+    pos, n = 0, len(data)
+    while pos + 4 <= n:
+        (hlen,) = struct.unpack_from("<I", data, pos)
+        end = pos + 4 + hlen
+        if end + 4 > n:
+            return out, False
+        (dlen,) = struct.unpack_from("<I", data, end)
+        out.append((_ros1_fields(data[pos + 4 : end]), data[end + 4 : end + 4 + dlen]))
+        if end + 4 + dlen > n:
+            return out, False
+        pos = end + 4 + dlen
+    return out, pos == n
+
+
+def _ros1_fields(data: bytes) -> dict[str, bytes]:
+    """The ``name=value`` fields of a ROS1 record header (or connection header)."""
+    fields: dict[str, bytes] = {}
+    q = 0
+    while q + 4 <= len(data):
+        (flen,) = struct.unpack_from("<I", data, q)
+        name, _, value = data[q + 4 : q + 4 + flen].partition(b"=")
+        fields[name.decode("latin-1")] = value
+        q += 4 + flen
+    return fields
+
+
+def _salvage_ros1(path: Path, topic: str) -> tuple[str, str, list[tuple[int, bytes]], bool]:
+    """Scan a ROS1 bag whose index is missing or damaged, as ``rosbag reindex`` does.
+
+    Returns (message type, message definition, [(log time ns, raw message)] of ``topic`` in file order, whether
+    the file ends inside a record: a truncated recording). Raises ValueError when it is no ROS1 bag.
+    """
+    import bz2
+
+    raw = path.read_bytes()
+    magic = b"#ROSBAG V2.0\n"
+    if not raw.startswith(magic):
+        raise ValueError("not a ROS1 bag (no '#ROSBAG V2.0' line)")
+    records, clean = _ros1_records(raw[len(magic) :])
+    conn_ids: set[int] = set()
+    msgtype = msgdef = ""
+    out: list[tuple[int, bytes]] = []
+
+    def take(fields: dict[str, bytes], data: bytes) -> None:
+        nonlocal msgtype, msgdef
+        op = fields.get("op", b"")[:1]
+        if op == b"\x07" and fields.get("topic", b"").decode("utf-8", "replace") == topic:
+            conn_ids.add(struct.unpack("<I", fields["conn"])[0])
+            inner = _ros1_fields(data)
+            msgtype = inner.get("type", b"").decode("utf-8", "replace")
+            msgdef = inner.get("message_definition", b"").decode("utf-8", "replace")
+        elif op == b"\x02" and struct.unpack("<I", fields["conn"])[0] in conn_ids:
+            sec, nsec = struct.unpack("<II", fields["time"])
+            out.append((sec * 1_000_000_000 + nsec, data))
+
+    for i_rec, (fields, data) in enumerate(records):
+        if fields.get("op", b"")[:1] != b"\x05":
+            take(fields, data)
+            continue
+        comp = fields.get("compression", b"none").decode("latin-1")
+        if comp != "none" and i_rec == len(records) - 1 and not clean:
+            break  # a compressed chunk cut short cannot be decompressed
+        if comp == "bz2":
+            data = bz2.decompress(data)
+        elif comp == "lz4":
+            from lz4.frame import decompress as lz4_decompress
+
+            data = lz4_decompress(data)
+        inner, inner_clean = _ros1_records(data)
+        clean &= inner_clean
+        for f2, d2 in inner:
+            take(f2, d2)
+    if msgtype and "/msg/" not in msgtype:
+        pkg, _, name = msgtype.partition("/")
+        msgtype = f"{pkg}/msg/{name}"
+    return msgtype, msgdef, out, not clean
+
+
+def _topic_error(path: Path, topic: str, topics: dict[str, set[str]]) -> InputFileError:
+    rawx = sorted(t for t, types in topics.items() if RAWX_TYPE in types)
+    listed = ", ".join(sorted(topics)) or "none"
+    hint = (
+        f"RxmRAWX topics in the bag: {', '.join(rawx)}; give one as [gnss] topic / --topic"
+        if rawx
+        else f"the bag has no RxmRAWX topic (topics: {listed})"
+    )
+    return InputFileError(path, f"no topic {topic}; {hint}")
+
+
+def _check_type(path: Path, topic: str, types: set[str]) -> None:
+    wrong = sorted(t for t in types if t != RAWX_TYPE)
+    if wrong:
+        raise InputFileError(
+            path,
+            f"topic {topic} carries {', '.join(wrong)}, not ublox_msgs/RxmRAWX; "
+            "give the topic of the u-blox raw measurements",
+        )
+
+
 def read_rawx(
     bag: str | Path,
     topic: str = DEFAULT_RAWX_TOPIC,
@@ -356,97 +463,152 @@ def read_rawx(
 ) -> RawxRead:
     """Read the ``ublox_msgs/RxmRAWX`` messages of ``topic`` into observation records (module docstring).
 
+    A ROS1 bag whose index is missing or damaged (a recording cut short) is scanned record by record: every
+    complete message is read, and a warning names the topic and the last time read.
+
     Args:
         bag: a ROS1 ``.bag`` file or a ROS2 bag folder.
         topic: the raw-measurement topic (default the driver's, :data:`~.ublox_msgs.DEFAULT_RAWX_TOPIC`).
         systems: system letters to keep (``"GC"``); None keeps all. Records of other systems are not stored.
         fast: decode the bytes with numpy (layout compiled from the message definition); False uses rosbags'
-            deserialiser for every message (same records, about 20 times slower).
+            deserialiser for every message (same records, about ten times slower).
 
     Raises:
         InputFileError: the bag is missing or cannot be opened; it has no such topic (the message lists the
             RxmRAWX topics it has); the topic carries another message type; no message on the topic.
     """
+    from rosbags.typesys import get_types_from_msg
+
     path = Path(bag)
     keep_sys = None if systems is None else frozenset(ch for s in systems for ch in s.strip().upper())
-    reader = _open(path)
+    notes: list[str] = []
+    source: Iterable[tuple[int, bytes]]
     try:
+        reader = _open(path)
+    except InputFileError:
+        if not path.is_file():
+            raise
+        try:
+            msgtype, msgdef, salvaged, cut = _salvage_ros1(path, topic)
+        except (ValueError, OSError, struct.error, KeyError):
+            raise _open_error(path) from None
+        if not msgtype:
+            raise _topic_error(path, topic, {}) from None
+        _check_type(path, topic, {msgtype})
+        is2 = False
+        ts = ublox_typestore(False)
+        if msgdef:
+            ts.register(get_types_from_msg(msgdef, msgtype))
+        last = _utc_text(salvaged[-1][0]) if salvaged else "none"
+        notes.append(
+            f"{path}: the bag index is {'cut off' if cut else 'missing or damaged'}; {len(salvaged)} message(s) "
+            f"of {topic} read by scanning the file (last at bag time {last})"
+            + ("; the recording ends there, later messages are lost" if cut else "")
+        )
+        source = salvaged
+        reader = None
+    else:
         conns = [c for c in reader.connections if c.topic == topic]
         if not conns:
-            rawx = sorted({c.topic for c in reader.connections if c.msgtype == RAWX_TYPE})
-            listed = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
-            hint = (
-                f"RxmRAWX topics in the bag: {', '.join(rawx)}; give one as [gnss] topic / --topic"
-                if rawx
-                else f"the bag has no RxmRAWX topic (topics: {listed})"
-            )
-            raise InputFileError(path, f"no topic {topic}; {hint}")
-        wrong = sorted({c.msgtype for c in conns if c.msgtype != RAWX_TYPE})
-        if wrong:
-            raise InputFileError(
-                path,
-                f"topic {topic} carries {', '.join(wrong)}, not ublox_msgs/RxmRAWX; "
-                "give the topic of the u-blox raw measurements",
-            )
-        ts = reader.typestore if RAWX_TYPE in reader.typestore.fielddefs else ublox_typestore(reader.is2)
-        deser = ts.deserialize_cdr if reader.is2 else ts.deserialize_ros1
-        msg_cls = ts.types[RAWX_TYPE]
-        names = {k: _field(msg_cls, v, RAWX_TYPE) for k, v in RAWX_FIELD_NAMES.items()}
-        meas_type = next(
-            (t for t in ts.fielddefs if t.startswith("ublox_msgs/msg/RxmRAWX") and t != RAWX_TYPE),
-            ROS2_MEAS_TYPE if reader.is2 else ROS1_MEAS_TYPE,
-        )
-        mnames = {k: _field(ts.types[meas_type], v, meas_type) for k, v in RAWX_MEAS_FIELD_NAMES.items()}
-        decoder = _FastDecoder(ts, reader.is2, names, meas_type) if fast else None
-        use_fast = decoder is not None and decoder.ok
-        heads: list[tuple[float, int, int, int]] = []
-        blocks: list[bytes] = []
-        rows: list[tuple[Any, ...]] = []
-        counts: list[int] = []
-        log_ns: list[int] = []
-        undecodable: list[tuple[int, int, str]] = []
-        notes: list[str] = []
-        k = 0
-        get_m = [mnames[f] for f in RAWX_MEAS_FIELD_NAMES]
+            topics: dict[str, set[str]] = {}
+            for c in reader.connections:
+                topics.setdefault(c.topic, set()).add(c.msgtype)
+            reader.close()
+            raise _topic_error(path, topic, topics)
         try:
-            for _conn, t_ns, raw in reader.messages(connections=conns):
-                k += 1
-                try:
-                    if use_fast:
-                        assert decoder is not None
-                        h, block = decoder.decode(raw)
-                        head = (float(h["rcv_tow"]), int(h["week"]), int(h["leap_s"]), int(h["rec_stat"]))
-                        n_m = int(h["meas"])
-                    else:
-                        msg: Any = deser(raw, RAWX_TYPE)
-                        head = (
-                            float(getattr(msg, names["rcv_tow"])),
-                            int(getattr(msg, names["week"])),
-                            int(getattr(msg, names["leap_s"])),
-                            int(getattr(msg, names["rec_stat"])),
-                        )
-                        meas = getattr(msg, names["meas"])
-                        n_m = len(meas)
-                        rows.extend(tuple(getattr(m, f) for f in get_m) for m in meas)
-                except Exception as exc:  # a damaged message: accounted for, reading goes on
-                    why = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
-                    undecodable.append((k, t_ns, why))
-                    continue
-                if use_fast:
-                    blocks.append(block)
-                heads.append(head)
-                counts.append(n_m)
-                log_ns.append(t_ns)
-        except Exception as exc:  # a truncated or damaged bag: keep what was read
-            last = _utc_text(log_ns[-1]) if log_ns else "the start"
-            notes.append(
-                f"{path}: {topic}: reading stopped after message {k} (bag time {last}): {exc}; "
-                "later messages of the topic are missing"
-            )
+            _check_type(path, topic, {c.msgtype for c in conns})
+        except InputFileError:
+            reader.close()
+            raise
+        is2 = bool(reader.is2)
+        ts = reader.typestore if RAWX_TYPE in reader.typestore.fielddefs else ublox_typestore(is2)
+        source = ((t_ns, raw) for _c, t_ns, raw in reader.messages(connections=conns))
+    try:
+        heads, log_ns, meas_arr, counts, undecodable, k = _decode_all(
+            path, topic, ts, is2, source, fast, notes
+        )
     finally:
-        reader.close()
+        if reader is not None:
+            reader.close()
     if k == 0:
         raise InputFileError(path, f"no messages on topic {topic}; nothing to read")
+    msg_of_row = np.repeat(np.arange(len(heads), dtype=np.int64), counts)
+    return _assemble(path, topic, heads, log_ns, meas_arr, msg_of_row, undecodable, notes, keep_sys)
+
+
+def _open_error(path: Path) -> InputFileError:
+    return InputFileError(
+        path,
+        "cannot open the bag, and it is no ROS1 bag that could be scanned without its index; "
+        "check that it is a ROS1 .bag file or a ROS2 bag folder",
+    )
+
+
+def _decode_all(
+    path: Path,
+    topic: str,
+    ts: Any,
+    is2: bool,
+    source: Iterable[tuple[int, bytes]],
+    fast: bool,
+    notes: list[str],
+) -> tuple[
+    list[tuple[float, int, int, int]], list[int], npt.NDArray[Any], list[int], list[tuple[int, int, str]], int
+]:
+    """Decode every message: (heads, log times, measurements, counts per message, undecodable, messages seen)."""
+    deser = ts.deserialize_cdr if is2 else ts.deserialize_ros1
+    msg_cls = ts.types[RAWX_TYPE]
+    names = {k: _field(msg_cls, v, RAWX_TYPE) for k, v in RAWX_FIELD_NAMES.items()}
+    meas_type = next(
+        (t for t in ts.fielddefs if t.startswith("ublox_msgs/msg/RxmRAWX") and t != RAWX_TYPE),
+        ROS2_MEAS_TYPE if is2 else ROS1_MEAS_TYPE,
+    )
+    mnames = {k: _field(ts.types[meas_type], v, meas_type) for k, v in RAWX_MEAS_FIELD_NAMES.items()}
+    decoder = _FastDecoder(ts, is2, names, meas_type) if fast else None
+    use_fast = decoder is not None and decoder.ok
+    heads: list[tuple[float, int, int, int]] = []
+    blocks: list[bytes] = []
+    rows: list[tuple[Any, ...]] = []
+    counts: list[int] = []
+    log_ns: list[int] = []
+    undecodable: list[tuple[int, int, str]] = []
+    k = 0
+    get_m = [mnames[f] for f in RAWX_MEAS_FIELD_NAMES]
+    try:
+        for t_ns, raw in source:
+            k += 1
+            try:
+                if use_fast:
+                    assert decoder is not None
+                    h, block = decoder.decode(raw)
+                    head = (float(h["rcv_tow"]), int(h["week"]), int(h["leap_s"]), int(h["rec_stat"]))
+                    n_m = int(h["meas"])
+                else:
+                    msg: Any = deser(raw, RAWX_TYPE)
+                    head = (
+                        float(getattr(msg, names["rcv_tow"])),
+                        int(getattr(msg, names["week"])),
+                        int(getattr(msg, names["leap_s"])),
+                        int(getattr(msg, names["rec_stat"])),
+                    )
+                    meas = getattr(msg, names["meas"])
+                    n_m = len(meas)
+                    rows.extend(tuple(getattr(m, f) for f in get_m) for m in meas)
+            except Exception as exc:  # a damaged message: accounted for, reading goes on
+                why = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+                undecodable.append((k, t_ns, why))
+                continue
+            if use_fast:
+                blocks.append(block)
+            heads.append(head)
+            counts.append(n_m)
+            log_ns.append(t_ns)
+    except Exception as exc:  # a damaged bag: keep what was read
+        last = _utc_text(log_ns[-1]) if log_ns else "the start"
+        notes.append(
+            f"{path}: {topic}: reading stopped after message {k} (bag time {last}): {exc}; "
+            "later messages of the topic are missing"
+        )
     if use_fast:
         assert decoder is not None and decoder.meas_dtype is not None
         packed = np.frombuffer(b"".join(blocks), dtype=decoder.meas_dtype)
@@ -455,8 +617,7 @@ def read_rawx(
             meas_arr[name] = packed[name]
     else:
         meas_arr = np.array(rows, dtype=MEAS_DTYPE) if rows else np.zeros(0, dtype=MEAS_DTYPE)
-    msg_of_row = np.repeat(np.arange(len(heads), dtype=np.int64), counts)
-    return _assemble(path, topic, heads, log_ns, meas_arr, msg_of_row, undecodable, notes, keep_sys)
+    return heads, log_ns, meas_arr, counts, undecodable, k
 
 
 def _assemble(
@@ -805,28 +966,20 @@ def load_bag_gnss(config: DatasetConfig, systems: Sequence[str]) -> tuple[ObsDat
     return obs, nav, table
 
 
-def write_rawx_bag(
-    path: str | Path,
-    data: ObsData,
-    topic: str = DEFAULT_RAWX_TOPIC,
-    *,
-    ros2: bool = False,
-    extra: Sequence[tuple[int, str, str, bytes]] = (),
-) -> Path:
-    """Write the records of ``data`` as one ``ublox_msgs/RxmRAWX`` message per epoch (the inverse of the reader).
+def rawx_messages(data: ObsData, *, ros2: bool = False) -> list[tuple[int, Any]]:
+    """One ``ublox_msgs/RxmRAWX`` message per epoch of ``data`` with its log time [ns] (the reader's inverse).
 
     Per record and signal (band + attribute with a C, L or D value) one measurement: ``prMes`` / ``cpMes`` /
     ``doMes`` (0 where missing, with PR_VALID / CP_VALID clear), ``cno`` the S value rounded to whole dB-Hz;
-    LLI bit 0 becomes a lock time of 0 (else the lock time grows with the time since the signal was first
-    seen), LLI bit 1 a clear HALF_CYC bit; GLONASS ``freqId`` from ``header.glonass_slots``. Messages are logged
-    at the epoch's UTC time. ROS1 (``path`` a ``.bag`` file) or ROS2 (``ros2``: ``path`` a new folder).
-    ``extra``: more (log time ns, topic, message type, serialised bytes) messages to write (tests).
+    LLI bit 0 becomes a lock time of 0 (else the lock time grows from 1 s before the signal's first phase),
+    LLI bit 1 a clear HALF_CYC bit; GLONASS ``freqId`` from ``header.glonass_slots``; ``leapS`` from the
+    header, else the IERS table. The log time is the epoch's UTC time. Message objects are rosbags dataclasses
+    of :func:`~.ublox_msgs.ublox_typestore` (ROS1 or ``ros2`` variant), so tests can alter them.
 
     Raises:
         ValueError: a code no u-blox signal has, or a GLONASS satellite without a frequency slot.
     """
-    p = Path(path)
-    ts = ublox_typestore(ros2, standard=bool(extra))
+    ts = ublox_typestore(ros2)
     meas_type = ROS2_MEAS_TYPE if ros2 else ROS1_MEAS_TYPE
     msg_t = ts.types[RAWX_TYPE]
     meas_t = ts.types[meas_type]
@@ -846,7 +999,6 @@ def write_rawx_bag(
     zero8 = np.zeros(data.sat.shape[0], np.int8)
     lock_start: dict[tuple[str, str], float] = {}
     t_abs = data.week.astype(np.float64) * SECONDS_PER_WEEK + data.tow_s
-    leap_default = data.header.leap_seconds
     messages: list[tuple[int, Any]] = []
     unix = gps_to_unix(data.week, data.tow_s) if e else np.zeros(0)
     for i in range(e):
@@ -865,8 +1017,7 @@ def write_rawx_bag(
                 li = int(data.lli.get("L" + ba, zero8)[r])
                 trk = TRK_STAT_PR_VALID if math.isfinite(c_v) and c_v != 0.0 else 0
                 key = (sat, ba)
-                has_cp = math.isfinite(l_v) and l_v != 0.0
-                if has_cp:
+                if math.isfinite(l_v) and l_v != 0.0:
                     trk |= TRK_STAT_CP_VALID | (0 if li & 2 else TRK_STAT_HALF_CYC)
                     if li & 1 or key not in lock_start:
                         lock_start[key] = float(t_abs[i]) - (0.0 if li & 1 else 1.0)
@@ -879,13 +1030,12 @@ def write_rawx_bag(
                             f"{sat}: no frequency slot in header.glonass_slots (RxmRAWX needs it)"
                         )
                     freq_id = data.header.glonass_slots[sat] + GLONASS_FREQ_ID_OFFSET
-                prn = int(sat[1:]) + (100 if s == "S" else 0)
                 vals = {
                     "pr_mes": c_v if math.isfinite(c_v) else 0.0,
                     "cp_mes": l_v if math.isfinite(l_v) else 0.0,
                     "do_mes": d_v if math.isfinite(d_v) else 0.0,
                     "gnss_id": SYSTEM_GNSS_ID[s],
-                    "sv_id": prn,
+                    "sv_id": int(sat[1:]) + (100 if s == "S" else 0),
                     "sig_id": sig_ids[(s, ba)],
                     "freq_id": freq_id,
                     "locktime": lock_ms,
@@ -896,9 +1046,9 @@ def write_rawx_bag(
                     "trk_stat": trk,
                 }
                 kw = {mn[k]: v for k, v in vals.items()}
-                kw[_field(meas_t, ("reserved1",), meas_type)] = 0
+                kw["reserved1"] = 0
                 meas.append(meas_t(**kw))
-        leap_s = leap_default
+        leap_s = data.header.leap_seconds
         if leap_s is None:
             leap_s = gps_leap_seconds(gps_to_datetime(int(data.week[i]), float(data.tow_s[i])))
         head: dict[str, Any] = {
@@ -912,6 +1062,24 @@ def write_rawx_bag(
             hn["meas"]: meas,
         }
         messages.append((round(float(unix[i]) * 1e9), msg_t(**head)))
+    return messages
+
+
+def write_rawx_messages(
+    path: str | Path,
+    messages: Sequence[tuple[int, Any]],
+    topic: str = DEFAULT_RAWX_TOPIC,
+    *,
+    ros2: bool = False,
+    extra: Sequence[tuple[int, str, str, bytes]] = (),
+) -> Path:
+    """Write RxmRAWX messages (log time [ns], message) to a ROS1 bag file, or a new ROS2 bag folder (``ros2``).
+
+    ``extra``: more (log time [ns], topic, message type, serialised bytes) messages, of types of the standard
+    store (tests: a wrong type on the topic, other sensors).
+    """
+    p = Path(path)
+    ts = ublox_typestore(ros2, standard=bool(extra))
     if ros2:
         from rosbags.rosbag2 import Writer as Writer2
 
@@ -930,10 +1098,17 @@ def write_rawx_bag(
     if p.exists():
         p.unlink()
     with Writer(p) as w:
-        conn = w.add_connection(topic, RAWX_TYPE, typestore=ts)
-        others = {(t, mt): w.add_connection(t, mt, typestore=ts) for _, t, mt, _ in extra}
+        conn1 = w.add_connection(topic, RAWX_TYPE, typestore=ts)
+        others1 = {(t, mt): w.add_connection(t, mt, typestore=ts) for _, t, mt, _ in extra}
         for t_ns, msg in messages:
-            w.write(conn, t_ns, ts.serialize_ros1(msg, RAWX_TYPE))
+            w.write(conn1, t_ns, ts.serialize_ros1(msg, RAWX_TYPE))
         for t_ns, t, mt, raw in extra:
-            w.write(others[(t, mt)], t_ns, raw)
+            w.write(others1[(t, mt)], t_ns, raw)
     return p
+
+
+def write_rawx_bag(
+    path: str | Path, data: ObsData, topic: str = DEFAULT_RAWX_TOPIC, *, ros2: bool = False
+) -> Path:
+    """Write the records of ``data`` as RxmRAWX messages, one per epoch (:func:`rawx_messages`), to a bag."""
+    return write_rawx_messages(path, rawx_messages(data, ros2=ros2), topic, ros2=ros2)
