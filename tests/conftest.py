@@ -50,3 +50,10 @@ def straight_drive() -> _syn.MakeDrive:
     """``straight_drive(n=40, ...)``: a drive with exact pseudoranges and Doppler; (table, p_true, v_true)
     (:func:`tests.synthetic_gnss.straight_drive`)."""
     return _syn.straight_drive
+
+
+@pytest.fixture
+def imu_drive() -> _syn.MakeImuDrive:
+    """``imu_drive(kind="straight" | "turn", n=40, ...)``: a level drive with exact GNSS at the antenna and the
+    exact IMU of the body (:func:`tests.synthetic_gnss.imu_drive`)."""
+    return _syn.imu_drive

@@ -23,7 +23,7 @@ from skyfactor.estimation.records import evaluate_records
 from skyfactor.gnss.constants import C_MPS, FREQ_B1I_HZ, FREQ_L1_HZ, OMEGA_E_RADPS
 from skyfactor.gnss.epoch import MeasurementTable
 from skyfactor.gnss.frames import enu_to_ecef, llh_to_ecef, rot_enu_ecef
-from skyfactor.gnss.measurement import geometric_range_m, pseudorange_residual
+from skyfactor.gnss.measurement import geometric_range_m, pseudorange_residual, range_rate_residual
 
 IONO_GPS = np.array(
     [1.1176e-08, 7.4506e-09, -5.9605e-08, -5.9605e-08, 9.0112e04, 9.8304e04, -6.5536e04, -5.2429e05]
@@ -288,9 +288,121 @@ def straight_drive(
     return table, p_true, v_true
 
 
+@dataclass(frozen=True)
+class ImuDrive:
+    """A drive with exact GNSS (pseudoranges, Doppler at the antenna) and the exact IMU of its body."""
+
+    table: MeasurementTable
+    p_ant_ecef_m: np.ndarray
+    """(E, 3) true antenna positions."""
+    v_ant_ecef_mps: np.ndarray
+    """(E, 3) true antenna velocities."""
+    heading_rad: np.ndarray
+    """(E,) true heading of the body's forward axis, clockwise from north."""
+    imu_t_s: np.ndarray
+    """(N,) IMU stamps, GPS seconds since the GPS epoch (``week * 604800 + tow``)."""
+    gyro_radps: np.ndarray
+    """(N, 3) angular rate of the body (x right, y forward, z up), earth rate included."""
+    accel_mps2: np.ndarray
+    """(N, 3) specific force in the body frame (gravity ``gravity_mps2`` and the Coriolis term included)."""
+
+
+def imu_drive(
+    kind: str = "straight",
+    n: int = 40,
+    speed_mps: float = 10.0,
+    accel_mps2: float = 0.2,
+    radius_m: float = 60.0,
+    lever_m: tuple[float, float, float] = (0.3, 0.6, 1.4),
+    gravity_mps2: float = 9.79,
+    rate_hz: float = 100.0,
+    heading0_deg: float = 30.0,
+) -> ImuDrive:
+    """A level drive at 1 Hz seen by :data:`DRIVE_SATS`: ``straight`` (speeding up at ``accel_mps2``) or
+    ``turn`` (a right turn at ``speed_mps`` on a circle of ``radius_m``). The IMU (body x right, y forward,
+    z up) is at the body origin; the antenna at ``lever_m`` in the body frame. The local ENU frame at
+    :data:`DRIVE_LLH` is earth-fixed: the gyro reads the earth rate and the accelerometer the Coriolis term."""
+    p0 = llh_to_ecef(DRIVE_LLH)
+    r_enu = rot_enu_ecef(DRIVE_LLH[0], DRIVE_LLH[1])
+    w_ie = OMEGA_E_RADPS * np.array([0.0, np.cos(DRIVE_LLH[0]), np.sin(DRIVE_LLH[0])])
+    psi0 = np.deg2rad(heading0_deg)
+    lever = np.asarray(lever_m, dtype=np.float64)
+
+    def state(t: np.ndarray) -> tuple[np.ndarray, ...]:
+        if kind == "straight":
+            psi = np.full_like(t, psi0)
+            rate = np.zeros_like(t)
+            s = speed_mps * t + 0.5 * accel_mps2 * t * t
+            ds, dds = speed_mps + accel_mps2 * t, np.full_like(t, accel_mps2)
+            d = np.stack([np.sin(psi), np.cos(psi), 0.0 * t], axis=1)
+            return s[:, None] * d, ds[:, None] * d, dds[:, None] * d, psi, rate
+        rate = np.full_like(t, speed_mps / radius_m)  # clockwise: a right turn
+        psi = psi0 + rate * t
+        c = np.array([radius_m * np.cos(psi0), -radius_m * np.sin(psi0), 0.0])  # centre, right of the start
+        p = c + radius_m * np.stack([-np.cos(psi), np.sin(psi), 0.0 * t], axis=1)
+        v = speed_mps * np.stack([np.sin(psi), np.cos(psi), 0.0 * t], axis=1)
+        a = speed_mps * rate[:, None] * np.stack([np.cos(psi), -np.sin(psi), 0.0 * t], axis=1)
+        return p, v, a, psi, rate
+
+    def r_enu_body(psi: np.ndarray) -> np.ndarray:  # columns: right, forward, up
+        s, c = np.sin(psi), np.cos(psi)
+        z, o = np.zeros_like(psi), np.ones_like(psi)
+        return np.stack([np.stack([c, -s, z], 1), np.stack([s, c, z], 1), np.stack([z, z, o], 1)], axis=2)
+
+    t_imu = np.arange(0.0, n - 1 + 1e-9, 1.0 / rate_hz)
+    p, v, a, psi, rate = state(t_imu)
+    rot = r_enu_body(psi)
+    w_body = np.einsum("nji,j->ni", rot, w_ie) + np.stack([0 * psi, 0 * psi, -rate], axis=1)
+    f_enu = a + 2.0 * np.cross(w_ie, v) + np.array([0.0, 0.0, gravity_mps2])
+    f_body = np.einsum("nji,nj->ni", rot, f_enu)
+    t_gnss = np.arange(n, dtype=np.float64)
+    p, v, _, psi_g, rate_g = state(t_gnss)
+    rot_g = r_enu_body(psi_g)
+    omega_enu = np.stack([0 * psi_g, 0 * psi_g, -rate_g], axis=1)
+    p_ant_enu = p + rot_g @ lever
+    v_ant_enu = v + np.cross(omega_enu, rot_g @ lever)
+    p_ant = enu_to_ecef(p_ant_enu, p0)
+    v_ant = v_ant_enu @ r_enu
+    b_true = {"G": 3000.0 + 60.0 * t_gnss, "C": 3040.0 + 60.0 * t_gnss}
+    rows = []
+    for i in range(n):
+        for sat, el_deg, az_deg in DRIVE_SATS:
+            el, az = np.deg2rad(el_deg), np.deg2rad(az_deg + 0.01 * i)
+            enu = np.array([np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el)]) * 2.2e7
+            p_sv = enu_to_ecef(enu[None, :], p0)[0]
+            v_sv = r_enu.T @ np.array([2000.0, -1500.0, 800.0]) * (1 if sat[-1] in "135" else -1)
+            r_pr, _ = pseudorange_residual(0.0, p_ant[i], b_true[sat[0]][i], p_sv, 0.0, 0.0)
+            r_rr, _ = range_rate_residual(0.0, p_ant[i], v_ant[i], 60.0, p_sv, v_sv, 0.0)
+            f = FREQ_L1_HZ if sat[0] == "G" else FREQ_B1I_HZ
+            rows.append((i, sat, -float(r_pr), float(r_rr) * f / C_MPS, f, p_sv, v_sv))
+    table = assemble_table(
+        [r[0] for r in rows], n, sat=[r[1] for r in rows], pr_m=[r[2] for r in rows],
+        p_sv_ecef_m=np.array([r[5] for r in rows]), freq_hz=[r[4] for r in rows],
+        code=np.array(["C1C" if r[1][0] == "G" else "C2I" for r in rows]), week=2051, tow0_s=46700.0,
+        dop_hz=[r[3] for r in rows], v_sv_ecef_mps=np.array([r[6] for r in rows]),
+    )  # fmt: skip
+    t0 = 2051 * 604800.0 + 46700.0
+    return ImuDrive(table, p_ant, v_ant, np.mod(psi_g, 2 * np.pi), t0 + t_imu, w_body, f_body)
+
+
+def records_subset(table: MeasurementTable, keep: np.ndarray) -> MeasurementTable:
+    """``table`` with only the records ``keep`` (M,) bool; every epoch stays (an epoch may become empty)."""
+    m = table.sat.shape[0]
+    fields = {}
+    for name in MeasurementTable.__dataclass_fields__:
+        v = getattr(table, name)
+        per_epoch = name in ("week", "tow_s", "flag", "line", "epoch_start")
+        fields[name] = v[keep] if isinstance(v, np.ndarray) and not per_epoch and v.shape[:1] == (m,) else v
+    counts = np.bincount(table.epoch_index[keep], minlength=table.n_epochs)
+    fields["epoch_start"] = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return MeasurementTable(**fields)
+
+
 MakeSynthetic = Callable[..., Synthetic]
 """The type of the ``synthetic_table`` fixture (:func:`moving_receiver`)."""
 MakeSkyTable = Callable[..., MeasurementTable]
 """The type of the ``sky_table`` fixture (:func:`sky_geometry`)."""
 MakeDrive = Callable[..., tuple[MeasurementTable, np.ndarray, np.ndarray]]
 """The type of the ``straight_drive`` fixture (:func:`straight_drive`)."""
+MakeImuDrive = Callable[..., ImuDrive]
+"""The type of the ``imu_drive`` fixture (:func:`imu_drive`)."""

@@ -61,6 +61,8 @@ class Estimator(enum.StrEnum):
     """Per-epoch graph with a Cauchy kernel."""
     FG_GM = "fg-gm"
     """Per-epoch graph with a Geman-McClure kernel."""
+    INS = "ins"
+    """GNSS/INS sliding window (IMU preintegration, GNSS factors at the antenna)."""
 
 
 @dataclass(frozen=True)
