@@ -768,13 +768,10 @@ def _assemble(
     pr_ok &= pr != 0.0
     cp_flag = (trk & TRK_STAT_CP_VALID) != 0
     cp_ok = use & cp_flag & ((cp_std & 0x0F) != CP_STDEV_INVALID)
-    drop(
-        np.flatnonzero(use & cp_flag & ~cp_ok),
-        "carrier phase",
-        "not valid (cpStdev 0x0F)",
-        sat_txt,
-        sig_txt,
-    )
+    # a phase the receiver did not give (0, CP_VALID clear: e.g. before lock) is just missing, not reported
+    no_cp = "not valid (trkStat CP_VALID not set)"
+    drop(np.flatnonzero(use & ~cp_flag & (cp != 0.0)), "carrier phase", no_cp, sat_txt, sig_txt)
+    drop(np.flatnonzero(use & cp_flag & ~cp_ok), "carrier phase", "not valid (cpStdev 0x0F)", sat_txt, sig_txt)
     cp_ok &= cp != 0.0
     for arr, ok, letter, what in ((pr, pr_ok, "C", "pseudorange"), (cp, cp_ok, "L", "carrier phase")):
         wrong, limits = impossible_values(letter, np.where(ok, arr, np.nan), ~ok)
