@@ -42,7 +42,7 @@ from ..gnss.epoch import MeasurementTable
 from ..gnss.frames import ecef_to_llh
 from ..gnss.measurement import pseudorange_residual
 from .inputs import estimator_records
-from .integrity import RCOND_MIN, normal_matrices, normal_rcond
+from .integrity import ill_conditioned, normal_matrices_clocks
 from .records import evaluate_records
 from .solution import EpochStatus, Estimator, Solution
 from .wls import (
@@ -438,15 +438,11 @@ def _ill_conditioned(
     :func:`~skyfactor.estimation.integrity.well_conditioned`."""
     grp = np.searchsorted(act, e_loc)
     _, j_pos = pseudorange_residual(pr[rec], x[e_loc, :3], x[e_loc, 3 + scol], p_sv[rec], dts[rec], delay)
-    jac = np.zeros((rec.size, nx))
-    jac[:, :3] = j_pos
-    jac[np.arange(rec.size), 3 + scol] = -1.0
-    nmat, _ = normal_matrices(jac, 1.0 / var, grp, act.size)
+    nmat, _ = normal_matrices_clocks(j_pos, scol, k_sys, 1.0 / var, grp, act.size)
     absent = ~present[act]
     for j in range(k_sys):
         nmat[absent[:, j], 3 + j, 3 + j] = 1.0 / 0.01
-    rcond = normal_rcond(nmat)
-    return ~(rcond >= RCOND_MIN), rcond
+    return ill_conditioned(nmat)
 
 
 def _evaluate(

@@ -50,7 +50,9 @@ __all__ = [
     "gross_errors",
     "gross_limit_m",
     "history_outliers",
+    "ill_conditioned",
     "normal_matrices",
+    "normal_matrices_clocks",
     "normal_rcond",
     "pseudorange_outliers",
     "separation_outliers",
@@ -159,25 +161,100 @@ def normal_rcond(nmat: FloatArray) -> FloatArray:
     ``rcond = max(lambda_min, 0) / lambda_max`` of ``D^-1/2 N D^-1/2``, ``D = diag(N)``; 0 for a matrix with a
     non-finite entry or a diagonal entry that is not > 0 (a state no measurement sees).
     """
-    n = np.asarray(nmat, dtype=np.float64)
-    if n.ndim < 2 or n.shape[-1] != n.shape[-2]:
-        raise ValueError(f"normal_rcond needs (..., n, n) matrices, got shape {n.shape}")
+    n = _square_stack(nmat, "normal_rcond")
     out = np.zeros(n.shape[:-2])
-    d = np.diagonal(n, axis1=-2, axis2=-1)
-    good = np.all(np.isfinite(n), axis=(-2, -1)) & np.all(d > 0.0, axis=-1)
-    if not np.any(good):
-        return out
-    ng = n[good]
-    s = 1.0 / np.sqrt(np.diagonal(ng, axis1=-2, axis2=-1))
-    a = ng * s[..., :, None] * s[..., None, :]
-    lam = np.linalg.eigvalsh(a)
-    out[good] = np.maximum(lam[..., 0], 0.0) / lam[..., -1]
+    good = _equilibrable(n)
+    if np.any(good):
+        out[good] = _rcond_of(_equilibrated(n[good]))
     return out
 
 
+def ill_conditioned(
+    nmat: FloatArray, rcond_min: float = RCOND_MIN
+) -> tuple[npt.NDArray[np.bool_], FloatArray]:
+    """``(bad (...,), rcond (...,))`` of the matrices of ``nmat`` (..., n, n): ``bad`` is exactly
+    ``~(normal_rcond(nmat) >= rcond_min)``, ``rcond`` is :func:`normal_rcond` (bit for bit) of every matrix
+    not certified well conditioned, NaN for the certified ones (their rcond is not needed: they pass).
+
+    The certificate saves the eigenvalues of almost every matrix: a Cholesky factorisation of ``A - t I``
+    (``A`` the equilibrated matrix, lower triangle as ``eigvalsh`` reads it, ``t = 2 n rcond_min + 1e-9``)
+    whose pivots all stay > 0 proves ``lambda_min(A) >= t - ||E||`` (``E`` its backward error, ~``n^2 eps``),
+    and ``lambda_max(A) <= trace(A) = n``; ``eigvalsh`` errs by ~``n eps`` more, so its
+    ``rcond = lambda_min / lambda_max >= 2 rcond_min`` and the rule's answer is "solvable" on any build.
+    Matrices the certificate does not clear get ``eigvalsh`` as in :func:`normal_rcond`.
+    """
+    n = _square_stack(nmat, "ill_conditioned")
+    rcond = np.zeros(n.shape[:-2])
+    bad = np.ones(n.shape[:-2], dtype=bool)
+    good = _equilibrable(n)
+    if np.all(good):  # the usual case: no copy of the stack
+        a = _equilibrated(n.reshape(-1, *n.shape[-2:]))
+        certified = _cholesky_certified(a, 2.0 * a.shape[-1] * rcond_min + 1e-9)
+        if np.all(certified):
+            return np.zeros(n.shape[:-2], dtype=bool), np.full(n.shape[:-2], np.nan)
+    if np.any(good):
+        a = _equilibrated(n[good])
+        certified = _cholesky_certified(a, 2.0 * a.shape[-1] * rcond_min + 1e-9)
+        sub = np.full(a.shape[:-2], np.nan)
+        sub_bad = np.zeros(a.shape[:-2], dtype=bool)
+        if not np.all(certified):
+            rc = _rcond_of(a[~certified])
+            sub[~certified] = rc
+            sub_bad[~certified] = ~(rc >= rcond_min)
+        rcond[good] = sub
+        bad[good] = sub_bad
+    return bad, rcond
+
+
 def well_conditioned(nmat: FloatArray, rcond_min: float = RCOND_MIN) -> npt.NDArray[np.bool_]:
-    """(...,) the matrices of ``nmat`` (..., n, n) that may be solved: :func:`normal_rcond` >= ``rcond_min``."""
-    return np.asarray(normal_rcond(nmat) >= rcond_min)
+    """(...,) the matrices of ``nmat`` (..., n, n) that may be solved: :func:`normal_rcond` >= ``rcond_min``
+    (decided through :func:`ill_conditioned`, which skips the eigenvalues of the certified ones)."""
+    return ~ill_conditioned(nmat, rcond_min)[0]
+
+
+def _square_stack(nmat: FloatArray, name: str) -> FloatArray:
+    n = np.asarray(nmat, dtype=np.float64)
+    if n.ndim < 2 or n.shape[-1] != n.shape[-2]:
+        raise ValueError(f"{name} needs (..., n, n) matrices, got shape {n.shape}")
+    return n
+
+
+def _equilibrable(n: FloatArray) -> npt.NDArray[np.bool_]:
+    """(...,) matrices with finite entries and a diagonal > 0 (the others have rcond 0)."""
+    d = np.diagonal(n, axis1=-2, axis2=-1)
+    return np.asarray(np.all(np.isfinite(n), axis=(-2, -1)) & np.all(d > 0.0, axis=-1))
+
+
+def _equilibrated(ng: FloatArray) -> FloatArray:
+    """``D^-1/2 N D^-1/2`` of each matrix of ``ng`` (G, n, n)."""
+    s = 1.0 / np.sqrt(np.diagonal(ng, axis1=-2, axis2=-1))
+    return ng * s[..., :, None] * s[..., None, :]
+
+
+def _rcond_of(a: FloatArray) -> FloatArray:
+    """``max(lambda_min, 0) / lambda_max`` of each equilibrated matrix of ``a`` (G, n, n), by ``eigvalsh``."""
+    lam = np.linalg.eigvalsh(a)
+    return np.asarray(np.maximum(lam[..., 0], 0.0) / lam[..., -1])
+
+
+def _cholesky_certified(a: FloatArray, t: float) -> npt.NDArray[np.bool_]:
+    """(G,) the matrices of ``a`` (G, n, n) for which the Cholesky factorisation of ``A - t I`` (lower
+    triangle) completes with every pivot > 0, batched over G (a NaN pivot fails)."""
+    g, n = a.shape[0], a.shape[-1]
+    lo = np.zeros_like(a)
+    ok = np.ones(g, dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for j in range(n):
+            row = lo[:, j, :j]
+            piv = a[:, j, j] - t - np.einsum("gk,gk->g", row, row)
+            ok &= piv > 0.0
+            ljj = np.sqrt(np.where(ok, piv, 1.0))
+            lo[:, j, j] = ljj
+            if j + 1 < n:
+                lo[:, j + 1 :, j] = (
+                    a[:, j + 1 :, j] - np.einsum("gik,gk->gi", lo[:, j + 1 :, :j], row)
+                ) / ljj[:, None]
+    return ok
 
 
 def normal_matrices(
@@ -203,6 +280,61 @@ def normal_matrices(
             col = np.bincount(group, weights=wj[:, a] * jac[:, b], minlength=n_groups)
             nmat[:, a, b] = col
             nmat[:, b, a] = col
+    return nmat, rhs
+
+
+def normal_matrices_clocks(
+    j_pos: FloatArray,
+    sys_col: npt.NDArray[np.int64],
+    n_systems: int,
+    w: FloatArray,
+    group: npt.NDArray[np.int64],
+    n_groups: int,
+    r: FloatArray | None = None,
+    clock_sign: float = -1.0,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`normal_matrices` of the rows ``J_i = [j_pos_i, clock_sign * onehot(sys_col_i)]`` (a position
+    Jacobian and one receiver clock per constellation), bit for bit, from the products that are not zero.
+
+    ``j_pos`` (M, 3), ``sys_col`` (M,) in ``0 .. n_systems - 1``, ``clock_sign`` +1 or -1. A clock column is
+    ``clock_sign`` on the records of its system and 0 elsewhere, so its sums run over those records only:
+    the same products in the same order, less terms that are exactly zero (which change no sum). With a
+    non-finite input (where ``0 * inf`` would count) the full :func:`normal_matrices` is used.
+    """
+    nx = 3 + n_systems
+    finite = bool(np.all(np.isfinite(j_pos)) and np.all(np.isfinite(w)))
+    if r is not None:
+        finite = finite and bool(np.all(np.isfinite(r)))
+    if not finite or abs(clock_sign) != 1.0:
+        jac = np.zeros((j_pos.shape[0], nx))
+        jac[:, :3] = j_pos
+        jac[np.arange(j_pos.shape[0]), 3 + sys_col] = clock_sign
+        return normal_matrices(jac, w, group, n_groups, r)
+    nmat = np.zeros((n_groups, nx, nx))
+    rhs = np.zeros((n_groups, nx))
+    wj = j_pos * w[:, None]
+    wjt = np.ascontiguousarray(wj.T)
+    jt = np.ascontiguousarray(j_pos.T)
+    for a in range(3):
+        if r is not None:
+            rhs[:, a] = np.bincount(group, weights=wjt[a] * r, minlength=n_groups)
+        for b in range(a, 3):
+            col = np.bincount(group, weights=wjt[a] * jt[b], minlength=n_groups)
+            nmat[:, a, b] = col
+            nmat[:, b, a] = col
+    for j in range(n_systems):
+        sel = np.flatnonzero(sys_col == j)
+        if sel.size == 0:
+            continue
+        g = group[sel]
+        wc = clock_sign * w[sel]  # the clock column of wj = J * w
+        for a in range(3):
+            col = np.bincount(g, weights=wjt[a][sel] * clock_sign, minlength=n_groups)
+            nmat[:, a, 3 + j] = col
+            nmat[:, 3 + j, a] = col
+        nmat[:, 3 + j, 3 + j] = np.bincount(g, weights=wc * clock_sign, minlength=n_groups)
+        if r is not None:
+            rhs[:, 3 + j] = np.bincount(g, weights=wc * r[sel], minlength=n_groups)
     return nmat, rhs
 
 
@@ -296,7 +428,7 @@ def _design(
     h[:, 0], h[:, 1], h[:, 2] = ce * np.sin(az), ce * np.cos(az), np.sin(el)
     h[np.arange(el.size), 3 + sys_col] = 1.0
     w = 1.0 / var_m2
-    nmat, _ = normal_matrices(h, w, e, n_epochs)
+    nmat, _ = normal_matrices_clocks(h[:, :3], sys_col, n_systems, w, e, n_epochs, clock_sign=1.0)
     present = np.zeros((n_epochs, n_systems), dtype=bool)
     present[e, sys_col] = True
     for j in range(n_systems):

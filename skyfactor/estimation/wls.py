@@ -47,9 +47,10 @@ from .integrity import (
     gross_errors,
     gross_limit_m,
     history_outliers,
-    normal_matrices,
-    normal_rcond,
+    ill_conditioned,
+    normal_matrices_clocks,
     separation_outliers,
+    well_conditioned,
 )
 from .records import AtmosphereSettings, evaluate_records, replicate_epochs
 from .solution import EpochStatus, Estimator, Solution
@@ -161,7 +162,7 @@ def dops_from_el_az(el_rad: FloatArray, az_rad: FloatArray) -> FloatArray:
     ce = np.cos(el_rad)
     h = np.stack([ce * np.sin(az_rad), ce * np.cos(az_rad), np.sin(el_rad), np.ones_like(el_rad)], axis=1)
     hh = h.T @ h
-    if not normal_rcond(hh) >= RCOND_MIN:
+    if not well_conditioned(hh):
         return np.full(4, np.nan)
     q = np.linalg.inv(hh)
     d = np.diag(q)
@@ -173,12 +174,14 @@ def batched_dops(el: FloatArray, az: FloatArray, ep: npt.NDArray[np.int64], n_ep
     :func:`dops_from_el_az`, batched); NaN rows for epochs with fewer than 4 or an ill-conditioned geometry."""
     ce = np.cos(el)
     h = np.stack([ce * np.sin(az), ce * np.cos(az), np.sin(el), np.ones_like(el)], axis=1)
-    hh, _ = normal_matrices(h, np.ones(el.size), ep, n_epochs)
+    hh, _ = normal_matrices_clocks(
+        h[:, :3], np.zeros(el.size, dtype=np.int64), 1, np.ones(el.size), ep, n_epochs, clock_sign=1.0
+    )
     out = np.full((n_epochs, 4), np.nan)
     cnt = np.bincount(ep, minlength=n_epochs)
     good = cnt >= 4
     if np.any(good):
-        ok_idx = np.flatnonzero(good)[normal_rcond(hh[good]) >= RCOND_MIN]
+        ok_idx = np.flatnonzero(good)[well_conditioned(hh[good])]
         if ok_idx.size:
             q = np.linalg.inv(hh[ok_idx])
             d = np.diagonal(q, axis1=1, axis2=2)
@@ -239,7 +242,7 @@ def solve_wls(
     sol = batch(x0)
     if settings.integrity.gross_check:
         x0_all = np.zeros((table.n_epochs, 3)) if x0 is None else np.nan_to_num(x0, nan=0.0)
-        sol = _gross_checked(sol, table, settings, x0_all, exclude, batch)
+        sol = _gross_checked(sol, table, settings, x0_all, exclude, batch, inputs.usable)
     if settings.integrity.separation_check:
         sol = separation_checked(sol, table, settings)
     if settings.integrity.history_check:
@@ -334,16 +337,14 @@ def _solve_wls_batch(
             lack_status(status, reason, li, n_used[li], k_present[li], llh_ep[li, 2], it)
             active &= ~lack
         # Jacobian of the residual over the full state: [J_pos, -1 in the clock column of the system].
-        jac = np.zeros((rec.size, nx))
-        jac[:, :3] = j_pos
-        jac[np.arange(rec.size), 3 + sys_col[rec]] = -1.0
+        # (built from the position Jacobian and the record's system, the zero products left out)
         keep = active[e_rec]
-        rec, e_rec, jac, r, w = rec[keep], e_rec[keep], jac[keep], r[keep], w[keep]
+        rec, e_rec, j_pos, r, w = rec[keep], e_rec[keep], j_pos[keep], r[keep], w[keep]
         el, az, var = el[keep], az[keep], var[keep]
         act_idx = np.flatnonzero(active)
         if act_idx.size == 0:
             break
-        nmat, rhs = normal_matrices(jac, w, e_rec, n_ep, r)
+        nmat, rhs = normal_matrices_clocks(j_pos, sys_col[rec], k_sys, w, e_rec, n_ep, r)
         # Clocks of constellations absent from an epoch: a unit-information pseudo-observation keeps the
         # system regular without touching the other states (RTKLIB's rank-deficiency constraint).
         absent = ~present
@@ -351,8 +352,7 @@ def _solve_wls_batch(
             nmat[absent[:, j], 3 + j, 3 + j] = 1.0 / 0.01
         sub = nmat[act_idx]
         # One explicit rule decides what is solvable (the same in the graph), not whether LAPACK raises.
-        rcond = normal_rcond(sub)
-        bad = ~(rcond >= RCOND_MIN)
+        bad, rcond = ill_conditioned(sub)
         qinv = np.full_like(sub, np.nan)
         if np.any(~bad):
             qinv[~bad] = np.linalg.inv(sub[~bad])
@@ -619,11 +619,13 @@ def _gross_checked(
     x0: FloatArray,
     exclude: npt.NDArray[np.bool_] | None,
     batch: Callable[..., Solution],
+    usable: npt.NDArray[np.bool_] | None = None,
 ) -> Solution:
     """The gross-error test of :func:`solve_wls`: recover what leaving records out recovers, flag the rest.
 
     ``x0`` (E, 3) the start of each epoch; ``batch(x0, tab, ex, rows)`` solves table ``tab`` (whose records
-    are ``rows`` of ``table``) with exclusions ``ex``.
+    are ``rows`` of ``table``) with exclusions ``ex``; ``usable`` (M,) the ``screened_records`` of ``table``
+    with ``exclude`` when the caller has them (computed here otherwise).
     """
     integ = settings.integrity
     ep = table.epoch_index
@@ -639,7 +641,8 @@ def _gross_checked(
     if integ.max_exclusions > 0:
         # A blunder can also make the iteration diverge (or wander off until its satellites set): such epochs
         # try the same exclusions, among all their usable records, when enough remain to check the result.
-        _, usable, _ = screened_records(table, settings, exclude)
+        if usable is None:
+            _, usable, _ = screened_records(table, settings, exclude)
         n_usable = np.bincount(ep[usable], minlength=n_ep)
         k_sys = np.zeros(n_ep, dtype=np.int64)
         for sname in settings.systems:

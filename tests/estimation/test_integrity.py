@@ -21,6 +21,7 @@ from skyfactor.estimation.integrity import (
     IntegritySettings,
     gross_limit_m,
     history_outliers,
+    ill_conditioned,
     normal_rcond,
     separation_outliers,
     separations,
@@ -51,6 +52,39 @@ def _one_place(syn_table: Any, epoch: int) -> Any:
 
 
 # --- 1. One conditioning rule ---------------------------------------------------------------------------------
+
+
+def test_ill_conditioned_decides_exactly_as_the_rule_and_keeps_rcond_bit_for_bit() -> None:
+    """The Cholesky certificate only skips eigenvalues: over matrices from exactly singular through every
+    decade around RCOND_MIN to well conditioned (and non-finite ones), ``bad`` is ``normal_rcond < RCOND_MIN``
+    and the rcond of every uncertified matrix equals normal_rcond's bit for bit."""
+    rng = np.random.default_rng(20261217)
+    mats = []
+    for nx in (4, 5, 6, 7):
+        for decade in np.arange(-17.0, 1.0, 0.25):
+            q, _ = np.linalg.qr(rng.normal(size=(nx, nx)))
+            lam = np.r_[10.0**decade, rng.uniform(0.5, 2.0, nx - 1)] * rng.uniform(0.1, 1e6)
+            scale = np.diag(10.0 ** rng.uniform(-3, 3, nx))
+            mats.append(scale @ (q * lam) @ q.T @ scale)
+        mats.append(np.full((nx, nx), 1.0))  # rank 1
+        nan = np.eye(nx)
+        nan[0, 1] = np.nan
+        mats.append(nan)
+    for m in mats:
+        stack = m[None]
+        rc = normal_rcond(stack)
+        bad, rcond = ill_conditioned(stack)
+        assert bad.tolist() == (~(rc >= RCOND_MIN)).tolist()
+        assert np.isnan(rcond[0]) or rcond[0] == rc[0]
+        if bad[0]:
+            assert rcond[0] == rc[0]
+    assert 0.2 < np.mean([bool(ill_conditioned(m[None])[0][0]) for m in mats]) < 0.8  # both sides covered
+    n6 = [m for m in mats if m.shape == (6, 6)]
+    bad6, rcond6 = ill_conditioned(np.stack(n6))  # batched: the same answers as one at a time
+    assert bad6.tolist() == [bool(ill_conditioned(m[None])[0][0]) for m in n6]
+    assert np.array_equal(rcond6[bad6], normal_rcond(np.stack(n6))[bad6])
+    assert well_conditioned(np.stack(n6)).tolist() == (~bad6).tolist()
+
 
 
 def test_rcond_is_scale_free_and_rejects_singular_and_non_finite_matrices() -> None:
