@@ -53,7 +53,7 @@ __all__ = [
     "run_sweep",
 ]
 
-CONNECT_TIMEOUT_S = 8.0
+CONNECT_TIMEOUT_S = 5.0
 """Seconds a Dask scheduler has to answer before the sweep stops with an error."""
 POOL_RESTARTS = 3
 """Times the process pool is restarted after a worker died, before the remaining cells are failed."""
