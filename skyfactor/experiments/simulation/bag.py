@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -56,7 +57,17 @@ def write_sensor_bag(sim: Simulator, rec: GnssRecording, path: Path) -> tuple[Pa
     t_last = float(rec.t_rel_s[-1])
     start_utc = scene.start_utc
     sun = sun_direction_enu(start_utc, float(sim.origin_llh[0]), float(sim.origin_llh[1]))
-    renderer = Renderer(sim.world, scene.camera, sun, sim.rngs["camera"])
+    renderer = Renderer(sim.world, scene.camera, sun, sim.rngs["camera"], sim.calibration)
+    cal = sim.calibration
+    lidar_true = replace(
+        scene.lidar,
+        yaw_deg=scene.lidar.yaw_deg + cal.lidar_yaw_deg,
+        offset_m=(
+            scene.lidar.offset_m[0] + cal.lidar_offset_m[0],
+            scene.lidar.offset_m[1] + cal.lidar_offset_m[1],
+            scene.lidar.offset_m[2] + cal.lidar_offset_m[2],
+        ),
+    )  # the LiDAR as mounted; dataset.toml gives the calibrated extrinsics
     imu = sim.imu()
     timing = {"render": 0.0, "lidar": 0.0, "bag_write": 0.0}
 
@@ -87,7 +98,7 @@ def write_sensor_bag(sim: Simulator, rec: GnssRecording, path: Path) -> tuple[Pa
             for k, role in enumerate(("image", "points", "imu"))
         }
         for t_rel, kind, j in events:
-            unix = float(gps_to_unix(rec.week, rec.tow_s[0] + t_rel)[0])
+            unix = float(gps_to_unix(rec.week, sim.tow0_s + t_rel)[0])
             stamp, ns = _stamp(types, unix)
             role = ("image", "points", "imu")[kind]
             header = header_t(seq=seq[kind], stamp=stamp, frame_id=FRAMES[role])
@@ -110,7 +121,7 @@ def write_sensor_bag(sim: Simulator, rec: GnssRecording, path: Path) -> tuple[Pa
                 t0 = time.perf_counter()
                 st = sim.trajectory.at(t_rel)
                 ground = st.p_enu_m[0] * np.array([1.0, 1.0, 0.0])
-                sc = scan(sim.world, scene.lidar, ground, float(st.heading_rad[0]), t_rel, sim.rngs["lidar"])
+                sc = scan(sim.world, lidar_true, ground, float(st.heading_rad[0]), t_rel, sim.rngs["lidar"])
                 arr = np.zeros(sc.ring.shape[0], dtype=_POINT_DTYPE)
                 arr["x"], arr["y"], arr["z"] = sc.xyz_m[:, 0], sc.xyz_m[:, 1], sc.xyz_m[:, 2]
                 arr["intensity"], arr["ring"] = sc.intensity, sc.ring

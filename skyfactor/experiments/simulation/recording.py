@@ -15,7 +15,7 @@ from ...gnss.frames import ecef_to_llh
 from ...gnss.rinex_nav_write import write_nav
 from ...gnss.rinex_obs import ObsHeader, write_obs
 from .dataset import write_dataset_toml
-from .gnss_sim import GnssRecording, signal_stats
+from .gnss_sim import BUDGET_TERMS, GnssRecording, signal_stats
 from .signals import CODES, SignalClass
 
 if TYPE_CHECKING:
@@ -71,11 +71,11 @@ def write_gnss_files(sim: Simulator, rec: GnssRecording, out_dir: Path) -> dict[
         marker_name=sim.scene.name,
         receiver="SKYFACTOR SIM",
         antenna="SIM ANTENNA",
-        interval_s=1.0,
+        interval_s=1.0 / sim.scene.receiver.rate_hz,
         leap_seconds=sim.leap_s,
         comments=(
             f"skyfactor simulation of scene {sim.scene.name}, seed {sim.seed}",
-            "pseudoranges include Klobuchar iono (nav header) + Saastamoinen tropo",
+            "pseudoranges: true iono/tropo/orbits differ from the broadcast models (truth/signals.csv)",
         ),
     )
     obs_path = out_dir / "obs.rnx"
@@ -99,11 +99,13 @@ def _fmt(x: float) -> str:
 
 
 def write_truth(sim: Simulator, rec: GnssRecording, out_dir: Path) -> dict[str, Path]:
-    """``truth/trajectory.csv`` (one row per GNSS epoch) and ``truth/signals.csv`` (one row per satellite above
-    the horizon and epoch)."""
+    """``truth/trajectory.csv`` (one row per GNSS epoch, the position at the epoch's true reception time) and
+    ``truth/signals.csv`` (one row per satellite above the horizon and epoch; after the contract's columns the
+    error terms :data:`~.gnss_sim.BUDGET_TERMS` [m]: ionosphere and troposphere minus the receiver's models,
+    broadcast orbit and clock error, multipath / NLOS tracking error, diffraction extra path, white noise)."""
     tdir = out_dir / "truth"
     tdir.mkdir(parents=True, exist_ok=True)
-    st = sim.trajectory.at(rec.t_rel_s)
+    st = sim.trajectory.at(rec.t_rel_s - rec.clock_bias_s)  # at the true reception times
     p_ecef = sim.model.enu_to_ecef(st.p_enu_m)
     llh = ecef_to_llh(p_ecef)
     lines = ["week,tow,lat_deg,lon_deg,h_m,ve_mps,vn_mps,vu_mps,heading_deg"]
@@ -125,13 +127,14 @@ def write_truth(sim: Simulator, rec: GnssRecording, out_dir: Path) -> dict[str, 
         )
     traj_path = tdir / "trajectory.csv"
     traj_path.write_text("\n".join(lines) + "\n")
-    rows = ["week,tow,sat,class,extra_delay_m,cn0_dbhz,el_deg,az_deg,reflector"]
+    rows = [",".join(["week,tow,sat,class,extra_delay_m,cn0_dbhz,el_deg,az_deg,reflector", *BUDGET_TERMS])]
+    terms = [np.asarray(getattr(rec, name)) for name in BUDGET_TERMS]
     for j in range(rec.sat.shape[0]):
         k = int(rec.epoch_index[j])
         rows.append(
             f"{rec.week},{_fmt(rec.tow_s[k])},{rec.sat[j]},{CLASS_NAMES[int(rec.cls[j])]},"
             f"{_fmt(rec.nlos_excess_m[j])},{_fmt(rec.cn0_dbhz[j])},{_fmt(math.degrees(rec.el_rad[j]))},"
-            f"{_fmt(math.degrees(rec.az_rad[j]))},{rec.facade_id[j]}"
+            f"{_fmt(math.degrees(rec.az_rad[j]))},{rec.facade_id[j]}," + ",".join(_fmt(t[j]) for t in terms)
         )
     sig_path = tdir / "signals.csv"
     sig_path.write_text("\n".join(rows) + "\n")

@@ -2,13 +2,16 @@
 
 Every pixel's direction comes from :meth:`skyfactor.perception.camera.CameraModel.unproject`, goes through
 the mount (:class:`~skyfactor.perception.camera.CameraMount`) and the true vehicle heading into ENU, and is
-cast against the world, so rendering and perception share one geometry. Shading: a sky brightness gradient
+cast against the world, so rendering and perception share one geometry; the camera rendered is the true one,
+which differs from the calibrated one in ``dataset.toml`` by the scene's calibration error
+(:func:`true_camera`). Shading: a sky brightness gradient
 (bright near the horizon), the sun disc with glare, drifting clouds, sunlit/shaded facades with window grids,
 glass facades mirroring the sky, trees, buses, then vignetting, sensor noise and JPEG compression.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import math
 from dataclasses import dataclass
@@ -24,10 +27,11 @@ from ...perception.camera_models import (
     OmniRadtanCamera,
     PaperCamera,
 )
+from .budget import CalibrationErrors
 from .scene import CameraSettings
 from .world import Surface, World
 
-__all__ = ["Renderer", "camera_from_settings", "sun_direction_enu"]
+__all__ = ["Renderer", "camera_from_settings", "sun_direction_enu", "true_camera"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -47,6 +51,23 @@ def camera_from_settings(cs: CameraSettings) -> CameraModel:
         )
     omni = OmniRadtanCamera(1.5877, 1308.2, 1318.7, 1221.9, 1052.0, 2448, 2048)
     return omni.scaled(w, round(w * 2048 / 2448))
+
+
+def true_camera(cam: CameraModel, calibration: CalibrationErrors) -> CameraModel:
+    """The camera as it really is: the calibrated model ``cam`` with the focal length(s) scaled by
+    ``camera_focal_scale`` and the principal point shifted by ``camera_principal_point_px`` (given at the 2048 px
+    reference height, scaled to ``cam``'s height)."""
+    names = {f.name for f in dataclasses.fields(cam)}  # type: ignore[arg-type]
+    change: dict[str, float] = {}
+    for name in ("f_px", "fx", "fy", "fu", "fv"):
+        if name in names:
+            change[name] = float(getattr(cam, name)) * calibration.camera_focal_scale
+    s = cam.height / 2048.0
+    dx, dy = calibration.camera_principal_point_px
+    for name, d in (("cx", dx), ("cu", dx), ("cy", dy), ("cv", dy)):
+        if name in names:
+            change[name] = float(getattr(cam, name)) + d * s
+    return dataclasses.replace(cam, **change)  # type: ignore[type-var]
 
 
 def sun_direction_enu(utc: _dt.datetime, lat_rad: float, lon_rad: float) -> FloatArray:
@@ -97,12 +118,18 @@ class Renderer:
     settings: CameraSettings
     sun_enu: FloatArray
     rng: np.random.Generator
+    calibration: CalibrationErrors | None = None
+    """Render with the true camera (:func:`true_camera`, rotation off by ``camera_rotation_deg``) instead of
+    the calibrated one of ``settings`` (None: the calibrated one is the truth)."""
 
     def __post_init__(self) -> None:
+        cal = self.calibration
         self.camera = camera_from_settings(self.settings)
-        self.mount = CameraMount(
-            rotation_rad=math.radians(self.settings.rotation_deg), mirrored=self.settings.mirrored
-        )
+        rotation_deg = self.settings.rotation_deg
+        if cal is not None:
+            self.camera = true_camera(self.camera, cal)
+            rotation_deg += cal.camera_rotation_deg
+        self.mount = CameraMount(rotation_rad=math.radians(rotation_deg), mirrored=self.settings.mirrored)
         w, h = self.camera.width, self.camera.height
         xs, ys = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
         pix = np.stack([xs.reshape(-1), ys.reshape(-1)], axis=1)

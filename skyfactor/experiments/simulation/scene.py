@@ -25,10 +25,12 @@ __all__ = [
     "BuildingSpec",
     "CameraSettings",
     "CanyonLayout",
+    "ErrorBudget",
     "GnssSettings",
     "ImuSettings",
     "LidarSettings",
     "MotionSettings",
+    "ReceiverBehaviour",
     "Scene",
     "TreeSpec",
     "builtin_scene_names",
@@ -173,10 +175,12 @@ class GnssSettings:
     """Pseudorange noise at high C/N0 [m]."""
     code_noise_at_35dbhz_m: float = 1.2
     """Additional pseudorange noise at 35 dB-Hz, scaled by 10^(-(C/N0 - 35) / 20) [m]."""
-    multipath_los_m: float = 1.0
-    """LOS multipath error at low elevation (Gauss-Markov, 10 s; times (1 - sin el) + 0.2) [m]."""
+    multipath_los_m: float = 1.5
+    """LOS code multipath at 15 deg elevation and nominal C/N0 (1 sigma, Gauss-Markov 10 s; elevation and
+    C/N0 dependence in :class:`.signals.ReceiverErrors`) [m]: 1-2 m for automotive patch antennas at low
+    elevation (Groves 2013, Principles of GNSS, INS and Multisensor Navigation, 2nd ed., sec. 10.1)."""
     multipath_nlos_m: float = 2.0
-    """Additional NLOS error on top of the reflection delay (Gauss-Markov, 10 s) [m]."""
+    """NLOS code tracking error on top of the reflection delay at 35 dB-Hz (1 sigma, Gauss-Markov 10 s) [m]."""
     doppler_noise_hz: float = 0.1
     """Doppler noise at 45 dB-Hz, scaled by 10^(-(C/N0 - 45) / 20) [Hz]; NLOS doubles it."""
     clock_bias_s: Range = (-5e-5, 5e-5)
@@ -193,6 +197,116 @@ class GnssSettings:
     """Klobuchar beta coefficients."""
     humidity: float = 0.7
     """Relative humidity of the Saastamoinen troposphere."""
+
+
+@dataclass(frozen=True)
+class ErrorBudget:
+    """The simulated world's error sources that the receiver's models do not share, each with a switch.
+
+    The receiver corrects the broadcast Klobuchar ionosphere, a standard-atmosphere Saastamoinen troposphere
+    and the broadcast orbits and clocks; the truth differs from each by what the literature reports for real
+    single-frequency receivers. Random parts are drawn per recording from the seed (stream ``errors``).
+    """
+
+    iono: bool = True
+    """Truth ionosphere differs from the broadcast Klobuchar model of the nav file (else: equal to it)."""
+    iono_residual_fraction: Range = (0.4, 0.6)
+    """Residual of the receiver's Klobuchar correction as a fraction of the true vertical delay, drawn per
+    recording (uniform), the sign (truth larger or smaller than Klobuchar) too. Klobuchar removes about 50 %
+    of the delay RMS at mid latitudes (Klobuchar 1987, IEEE TAES 23(3); Feess and Stephens 1987), 40-60 % in
+    global comparisons with GIM (Orus, Hernandez-Pajares et al. 2002, Adv. Space Res. 30(6)), less at low
+    latitudes."""
+    iono_gradient_per_10deg: Range = (0.3, 0.6)
+    """Size of the residual horizontal gradient of the true vertical delay, as a fraction of the delay per
+    10 deg of pierce-point latitude, drawn per recording (uniform): Klobuchar's cosine model misses most of
+    the latitudinal gradient of the equatorial anomaly and of mid-latitude storms (vTEC gradients of several
+    TECU per 10 deg: Klobuchar 1987; Rama Rao et al. 2006, Ann. Geophys. 24). The horizontal error of
+    open-sky single-frequency fixes (1.5-3 m, mostly north-south) comes from this term."""
+    iono_gradient_azimuth_sigma_deg: float = 30.0
+    """Spread of the gradient's direction about north or south (either, drawn per recording) [deg]."""
+    iono_structure_fraction: float = 0.15
+    """RMS of the spatial and temporal structure (medium- and large-scale travelling disturbances, gradients)
+    added to the true vertical delay, as a fraction of it (MSTIDs 0.1-1 TECU, LSTIDs a few TECU:
+    Hernandez-Pajares et al. 2006, JGR 111 A07S11)."""
+    iono_structure_wavelength_km: Range = (150.0, 1500.0)
+    """Horizontal wavelengths of that structure at the pierce points [km]."""
+    iono_structure_period_min: Range = (15.0, 90.0)
+    """Periods of that structure [min]."""
+    tropo: bool = True
+    """Truth troposphere from the scene's weather (below) and a different mapping function (else: the
+    receiver's standard-atmosphere Saastamoinen)."""
+    weather_pressure_hpa: float = 1008.0
+    """Surface pressure at the scene's street level [hPa] (the receiver assumes 1013.25 hPa at sea level)."""
+    weather_temperature_c: float = 27.0
+    """Surface temperature [deg C] (the receiver assumes 15 deg C at sea level)."""
+    weather_humidity: float = 0.75
+    """Relative humidity 0-1 (the receiver assumes 0.7)."""
+    tropo_wet_walk_m_per_sqrt_h: float = 0.02
+    """Random walk of the zenith wet delay [m/sqrt(h)] (1-3 cm/sqrt(h) in GNSS meteorology, e.g. Bevis et al.
+    1992, JGR 97(D14))."""
+    ephemeris: bool = True
+    """Broadcast orbits and clocks differ from the truth by a slowly varying signal-in-space range error."""
+    sisre_gps_m: float = 0.6
+    """SISRE RMS of GPS [m] (0.5-0.7 m: Montenbruck, Steigenberger, Hauschild 2018, GPS Solut. 22:7)."""
+    sisre_galileo_m: float = 0.3
+    """SISRE RMS of Galileo [m] (0.2-0.3 m since 2018: Montenbruck et al. 2018; EU GSC performance reports)."""
+    sisre_bds_meo_m: float = 0.8
+    """SISRE RMS of BeiDou MEO [m] (BDS-3 about 0.5 m, BDS-2 about 1 m: Montenbruck et al. 2018; Wu et al.
+    2020, GPS Solut. 24:58)."""
+    sisre_bds_igso_m: float = 1.2
+    """SISRE RMS of BeiDou IGSO [m] (Montenbruck et al. 2018)."""
+    sisre_bds_geo_m: float = 1.8
+    """SISRE RMS of BeiDou GEO [m] (1.5-2 m: Montenbruck et al. 2018)."""
+    sisre_constant_share: float = 0.7
+    """Share of the SISRE variance that is constant over a recording (the rest varies with periods of
+    ``sisre_period_h``)."""
+    sisre_period_h: Range = (1.0, 6.0)
+    """Periods of the varying part (ephemeris updates every 1-2 h, orbit-period patterns) [h]."""
+    multipath: bool = True
+    """Code multipath on LOS signals (``[gnss] multipath_los_m``: elevation and C/N0 dependent)."""
+    nlos_tracking: bool = True
+    """Code tracking error on NLOS signals (``[gnss] multipath_nlos_m``, C/N0 dependent)."""
+    diffraction: bool = True
+    """Knife-edge diffraction at roof edges (ITU-R P.526-15 eq. 31): a direct ray grazing an edge is
+    attenuated by J(nu); a direct ray blocked just below an edge is received over it, attenuated, with the
+    path's extra length, when no reflection is stronger."""
+    diffraction_max_loss_db: float = 20.0
+    """Diffracted paths with a larger knife-edge loss are not considered [dB]."""
+    calibration: bool = True
+    """The camera and LiDAR are rendered with true parameters that differ from the calibrated ones written to
+    ``dataset.toml`` by a calibration error (else: the same)."""
+    camera_focal_error: float = 0.005
+    """Relative error (1 sigma) of the calibrated focal length (0.1-1 % for fish-eye calibrations: Scaramuzza
+    et al. 2006; Kalibr's reported uncertainties)."""
+    camera_principal_point_error_px: float = 3.0
+    """Error (1 sigma, per axis) of the calibrated principal point at the 2048 px reference height [px]."""
+    camera_rotation_error_deg: float = 0.5
+    """Error (1 sigma) of the calibrated camera rotation about its axis (mount heading) [deg]."""
+    lidar_yaw_error_deg: float = 0.3
+    """Error (1 sigma) of the calibrated LiDAR yaw [deg] (0.1-0.5 deg for target-less LiDAR-vehicle
+    calibration, e.g. Levinson and Thrun 2013)."""
+    lidar_offset_error_m: float = 0.02
+    """Error (1 sigma, per axis) of the calibrated LiDAR position in the body frame [m]."""
+
+
+@dataclass(frozen=True)
+class ReceiverBehaviour:
+    """How the receiver's output differs from an ideal 1 Hz output (behaviours of real recordings)."""
+
+    rate_hz: float = 1.0
+    """Output rate of the GNSS epochs [Hz] (1, 5 or 10 for automotive receivers)."""
+    late_epoch_probability: float = 0.0
+    """Chance that an epoch comes ``late_epoch_s`` late (a 5 Hz receiver's 0.2 s interval becomes 0.3 s)."""
+    late_epoch_s: float = 0.1
+    """Extra interval of a late epoch [s]."""
+    stamp_offset_s: Range = (0.0, 0.0)
+    """Offset of the epoch stamps from the whole (1/rate) second, drawn per recording [s] (u-blox receivers
+    without clock steering stamp x.997 or x.001 s: the Hong Kong 2019 recording)."""
+    clock_jumps: bool = False
+    """Millisecond clock jumps (u-blox style): the receiver clock drifts freely and is reset by 1 ms whenever
+    its bias exceeds 0.5 ms; all pseudoranges jump by c * 1 ms, Doppler does not."""
+    cn0_resolution_dbhz: float = 1.0
+    """C/N0 is written rounded to this step [dB-Hz] (1: integers as u-blox RINEX; 0: not rounded)."""
 
 
 @dataclass(frozen=True)
@@ -311,6 +425,10 @@ class Scene:
     """LiDAR settings."""
     imu: ImuSettings = ImuSettings()
     """IMU/AHRS settings."""
+    errors: ErrorBudget = ErrorBudget()
+    """Error sources of the world that the receiver's models do not share."""
+    receiver: ReceiverBehaviour = ReceiverBehaviour()
+    """Output rate, epoch stamps, clock jumps and C/N0 resolution of the receiver."""
     source: str = ""
     """Where the scene came from (file path or ``builtin:NAME``)."""
 
@@ -328,6 +446,8 @@ _SUB_TABLES: dict[str, type] = {
     "camera": CameraSettings,
     "lidar": LidarSettings,
     "imu": ImuSettings,
+    "errors": ErrorBudget,
+    "receiver": ReceiverBehaviour,
 }
 
 
@@ -473,12 +593,84 @@ def parse_scene(data: dict[str, Any], source: str = "<dict>") -> Scene:
             raise ConfigError(
                 f"scene {source}: [gnss] systems: {s!r} has no built-in constellation; use G, C and/or E"
             )
+    _check_errors(source, scene.errors)
+    _check_receiver(source, scene.receiver)
     if scene.camera.model not in ("paper", "equidistant", "kannala-brandt", "omni"):
         raise ConfigError(
             f"scene {source}: [camera] model must be paper, equidistant, kannala-brandt or omni, "
             f"got {scene.camera.model!r}"
         )
     return scene
+
+
+def _check_errors(src: str, e: ErrorBudget) -> None:
+    """Ranges of the ``[errors]`` keys (one-line ConfigError naming the key)."""
+    where = _where(src, "errors")
+    lo, hi = e.iono_residual_fraction
+    if not (0.0 <= lo <= hi < 0.95):
+        raise ConfigError(f"{where} iono_residual_fraction must be [min, max] within 0..0.95, got {[lo, hi]}")
+    if not (0.0 <= e.weather_humidity <= 1.0):
+        raise ConfigError(f"{where} weather_humidity must be within 0..1, got {e.weather_humidity}")
+    if not (500.0 <= e.weather_pressure_hpa <= 1100.0):
+        raise ConfigError(
+            f"{where} weather_pressure_hpa must be within 500..1100 hPa, got {e.weather_pressure_hpa}"
+        )
+    if not (-60.0 <= e.weather_temperature_c <= 60.0):
+        raise ConfigError(
+            f"{where} weather_temperature_c must be within -60..60 deg C, got {e.weather_temperature_c}"
+        )
+    if not (0.0 <= e.sisre_constant_share <= 1.0):
+        raise ConfigError(f"{where} sisre_constant_share must be within 0..1, got {e.sisre_constant_share}")
+    for name in (
+        "iono_structure_fraction",
+        "iono_gradient_azimuth_sigma_deg",
+        "tropo_wet_walk_m_per_sqrt_h",
+        "sisre_gps_m",
+        "sisre_galileo_m",
+        "sisre_bds_meo_m",
+        "sisre_bds_igso_m",
+        "sisre_bds_geo_m",
+        "diffraction_max_loss_db",
+        "camera_focal_error",
+        "camera_principal_point_error_px",
+        "camera_rotation_error_deg",
+        "lidar_yaw_error_deg",
+        "lidar_offset_error_m",
+    ):
+        v = getattr(e, name)
+        if not (math.isfinite(v) and v >= 0.0):
+            raise ConfigError(f"{where} {name} must be a finite number >= 0, got {v}")
+    g_lo, g_hi = e.iono_gradient_per_10deg
+    if not (0.0 <= g_lo <= g_hi <= 1.0):
+        raise ConfigError(
+            f"{where} iono_gradient_per_10deg must be [min, max] within 0..1, got {[g_lo, g_hi]}"
+        )
+    for name in ("iono_structure_wavelength_km", "iono_structure_period_min", "sisre_period_h"):
+        a, b = getattr(e, name)
+        if not (0.0 < a <= b):
+            raise ConfigError(f"{where} {name} must be a [min, max] range of positive numbers, got {[a, b]}")
+
+
+def _check_receiver(src: str, r: ReceiverBehaviour) -> None:
+    """Ranges of the ``[receiver]`` keys (one-line ConfigError naming the key)."""
+    where = _where(src, "receiver")
+    if not (math.isfinite(r.rate_hz) and 0.01 <= r.rate_hz <= 50.0):
+        raise ConfigError(f"{where} rate_hz must be within 0.01..50 Hz, got {r.rate_hz}")
+    if not (0.0 <= r.late_epoch_probability <= 1.0):
+        raise ConfigError(
+            f"{where} late_epoch_probability must be within 0..1, got {r.late_epoch_probability}"
+        )
+    if not (0.0 <= r.late_epoch_s <= 10.0):
+        raise ConfigError(f"{where} late_epoch_s must be within 0..10 s, got {r.late_epoch_s}")
+    lo, hi = r.stamp_offset_s
+    if not (-0.5 / r.rate_hz < lo <= hi < 0.5 / r.rate_hz):
+        raise ConfigError(
+            f"{where} stamp_offset_s must be a [min, max] range within +-half an epoch interval, got {[lo, hi]}"
+        )
+    if not (math.isfinite(r.cn0_resolution_dbhz) and 0.0 <= r.cn0_resolution_dbhz <= 5.0):
+        raise ConfigError(
+            f"{where} cn0_resolution_dbhz must be within 0..5 dB-Hz, got {r.cn0_resolution_dbhz}"
+        )
 
 
 def builtin_scene_names() -> list[str]:

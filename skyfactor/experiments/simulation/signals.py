@@ -14,13 +14,18 @@ Per satellite and epoch:
 Pseudorange (the estimators' forward model, :func:`skyfactor.gnss.measurement.pseudorange_model_m`)::
 
     P = |p_sv(t_tx) - p_rx(t)| + omega_e (x_sv y_rx - y_sv x_rx) / c + c (dt_rx + isb_sys - dt_sv(t_tx))
-        + c tgd + I + T + extra + multipath + noise
+        + c tgd + I + T + e_sis + extra + multipath + noise
 
-with ``t = t_tag - dt_rx`` the true reception time, ``t_tx = t - tau``, ``I`` Klobuchar (GPS coefficients,
-scaled by ``(f_L1 / f)^2``), ``T`` Saastamoinen (humidity 0.7). Doppler ``D = -(d rho / dt + c (ddt_rx -
-ddt_sv) + d extra / dt) f / c`` (``d rho / dt - c ddt_sv``: the forward model
-:func:`skyfactor.gnss.measurement.range_rate_model_mps`) with ``d extra / dt = 2 (v_rx . n)(u . n) + 2 d (du/dt
-. n)``.
+with ``t = t_tag - dt_rx`` the true reception time, ``t_tx = t - tau``, ``I`` the true ionosphere, ``T`` the
+true troposphere and ``e_sis`` the broadcast orbit and clock error of :mod:`.budget` (each differs from the
+receiver's model by the scene's ``[errors]``; with a switch off the term is the receiver's own model:
+Klobuchar with the nav file's coefficients scaled by ``(f_L1 / f)^2``, Saastamoinen at ``[gnss] humidity``, no
+SISRE). A direct ray blocked just below a roof edge may arrive diffracted over it (knife edge, class NLOS,
+``extra`` its extra length, reflector ``edge:<facade>``); a direct ray grazing an edge is attenuated.
+
+Doppler ``D = -(d rho / dt + c (ddt_rx - ddt_sv) + d extra / dt + d e_sis / dt) f / c`` (``d rho / dt - c
+ddt_sv``: the forward model :func:`skyfactor.gnss.measurement.range_rate_model_mps`) with ``d extra / dt = 2
+(v_rx . n)(u . n) + 2 d (du/dt . n)``.
 """
 
 from __future__ import annotations
@@ -32,19 +37,22 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ...gnss.atmosphere import iono_scale_to, klobuchar_l1_delay_m, saastamoinen_delay_m
+from ...gnss.atmosphere import iono_scale_to, saastamoinen_delay_m
 from ...gnss.constants import C_MPS, FREQ_B1I_HZ, FREQ_L1_HZ
 from ...gnss.ephemeris import satellite_states
 from ...gnss.frames import ecef_to_llh, rot_enu_ecef
 from ...gnss.measurement import geometric_range_m, pseudorange_model_m, range_rate_model_mps
 from ...gnss.navdata import NavData
-from .scene import GnssSettings
+from .budget import IonosphereTruth, SisreModel, knife_edge_loss_db, tropo_truth_m
+from .scene import ErrorBudget, GnssSettings
 from .world import MATERIALS, World
 
 __all__ = [
     "CODES",
     "EpochSignals",
+    "Observation",
     "ReceiverClock",
+    "ReceiverErrors",
     "Reflections",
     "SignalClass",
     "SignalModel",
@@ -107,11 +115,24 @@ class EpochSignals:
     """(S,) noise-free pseudorange without receiver clock [m]: range with Sagnac - c dt_sv + c tgd + I + T
     + extra."""
     rate_mps: FloatArray
-    """(S,) its time derivative [m/s] (range rate with Sagnac, - c ddt_sv, + extra rate)."""
+    """(S,) the carrier's range rate [m/s] (range rate with Sagnac, - c ddt_sv, + extra and SISRE rates, minus
+    the ionosphere's rate: the time derivative of ``range_m - 2 iono_m``)."""
     iono_m: FloatArray
-    """(S,) ionospheric delay [m]."""
+    """(S,) true ionospheric delay [m]."""
     tropo_m: FloatArray
-    """(S,) tropospheric delay [m]."""
+    """(S,) true tropospheric delay [m]."""
+    iono_resid_m: FloatArray
+    """(S,) true ionosphere minus the receiver's Klobuchar [m]."""
+    tropo_resid_m: FloatArray
+    """(S,) true troposphere minus the receiver's standard-atmosphere Saastamoinen (humidity 0.7) [m]."""
+    eph_m: FloatArray
+    """(S,) broadcast orbit and clock error along the line of sight (SISRE) [m]."""
+    diffracted: BoolArray
+    """(S,) the received path is diffracted over a roof edge (``facade`` the edge's facade)."""
+    diffraction_m: FloatArray
+    """(S,) extra length of the diffracted path [m] (0 unless diffracted)."""
+    edge_loss_db: FloatArray
+    """(S,) knife-edge loss of a diffracted path or of a LOS ray grazing an edge [dB]."""
 
 
 @dataclass
@@ -138,7 +159,12 @@ class SignalModel:
         settings: GnssSettings,
         origin_ecef_m: FloatArray,
         rng: np.random.Generator | None = None,
+        errors: ErrorBudget | None = None,
+        errors_rng: np.random.Generator | None = None,
+        t0_tow_s: float = 0.0,
     ) -> None:
+        """``errors`` None switches every error source of :class:`ErrorBudget` off (the receiver's models are
+        the truth); ``errors_rng`` draws its random parts; ``t0_tow_s`` starts the tropospheric wet walk."""
         self.world = world
         self.nav = nav
         self.sats = np.asarray(sats, dtype="<U3")
@@ -157,6 +183,21 @@ class SignalModel:
         ] + settings.reflection_pair_sigma_db * r.standard_normal((self.sats.shape[0], fac.count))
         """(S_all, F) power loss of a reflection of each satellite's signal off each facade [dB]: the material's
         mean loss plus a fixed random part (roughness, incidence); the receiver tracks the strongest path."""
+        off = ErrorBudget(
+            iono=False, tropo=False, ephemeris=False, multipath=False, nlos_tracking=False,
+            diffraction=False, calibration=False,
+        )  # fmt: skip
+        self.errors = off if errors is None else errors
+        er = np.random.default_rng(1) if errors_rng is None else errors_rng
+        self.iono_truth = IonosphereTruth(self.iono8, self.errors, er)
+        self.sisre = SisreModel(self.sats, self.errors, er)
+        step_s, n_steps = 30.0, 3000
+        walk = (
+            self.errors.tropo_wet_walk_m_per_sqrt_h * math.sqrt(step_s / 3600.0) * er.standard_normal(n_steps)
+        )
+        self.wet_grid_tow_s = t0_tow_s - 3600.0 + step_s * np.arange(n_steps)
+        self.wet_offset_m = np.cumsum(walk) - np.cumsum(walk)[int(3600.0 / step_s)]
+        """Random walk of the true zenith wet delay on a 30 s grid from an hour before ``t0_tow_s`` [m]."""
 
     def enu_to_ecef(self, p_enu_m: FloatArray) -> FloatArray:
         """ECEF of local ENU points [m]."""
@@ -272,14 +313,84 @@ class SignalModel:
         if np.any(los):
             soft = self.world.cast(p, u[los], None, "soft")
             foliage[los] = np.isfinite(soft.t_m)
-        # ---- atmosphere and the noise-free pseudorange
+        # ---- knife-edge diffraction at roof edges
+        diffracted = np.zeros(n, dtype=bool)
+        diff_m = np.zeros(n)
+        edge_loss = np.zeros(n)
+        if self.errors.diffraction and fac.count:
+            lam_m = C_MPS / carrier_hz(sats)
+            blocked_b = np.flatnonzero(above & ~los & (direct.facade >= 0))
+            if blocked_b.size:
+                nu, d1, delta, edge = self._edge(
+                    p, u[blocked_b], el[blocked_b], direct.facade[blocked_b], lam_m[blocked_b]
+                )
+                j = knife_edge_loss_db(nu)
+                ok = (delta > 0.0) & (j < self.errors.diffraction_max_loss_db)
+                if np.any(ok):
+                    leg = self.world.cast(edge[ok], u[blocked_b[ok]], t_rel_s, "hard")
+                    ok[ok] = ~np.isfinite(leg.t_m)
+                cur = blocked_b
+                better = ok & ((cls[cur] != int(SignalClass.NLOS)) | (j < loss_db[cur]))
+                sel = cur[better]
+                if sel.size:
+                    cls[sel] = int(SignalClass.NLOS)
+                    diffracted[sel] = True
+                    diff_m[sel] = d1[better] * (1.0 - np.cos(delta[better]))
+                    extra[sel] = diff_m[sel]
+                    # rate of d1 (1 - cos delta) as the antenna moves and the satellite's direction turns
+                    v_e = np.asarray(v_enu_mps, dtype=np.float64)
+                    v_rel = (st_v[sel] - v_rx) @ self.r_enu_ecef.T
+                    du = (v_rel - np.sum(v_rel * u[sel], axis=1, keepdims=True) * u[sel]) / rho[sel, None]
+                    hh = 0.05
+                    u2 = u[sel] + hh * du
+                    u2 /= np.linalg.norm(u2, axis=1, keepdims=True)
+                    el2 = np.arcsin(np.clip(u2[:, 2], -1.0, 1.0))
+                    _, d1b, deltab, _ = self._edge(p + hh * v_e, u2, el2, direct.facade[sel], lam_m[sel])
+                    extra_rate[sel] = (d1b * (1.0 - np.cos(deltab)) - diff_m[sel]) / hh
+                    facade[sel] = direct.facade[sel]
+                    second[sel] = -1
+                    loss_db[sel] = j[better]
+                    edge_loss[sel] = j[better]
+                    foliage[sel] = False
+            los_i = np.flatnonzero(los)
+            if los_i.size:
+                # the edge under a LOS ray: cast 5 deg lower and take the roof of the facade hit
+                el_low = el[los_i] - math.radians(5.0)
+                az_l = az[los_i]
+                u_low = np.column_stack(
+                    [np.cos(el_low) * np.sin(az_l), np.cos(el_low) * np.cos(az_l), np.sin(el_low)]
+                )
+                low = self.world.cast(p, u_low, t_rel_s, "hard")
+                hit = np.flatnonzero(np.isfinite(low.t_m) & (low.facade >= 0))
+                if hit.size:
+                    nu, _, delta, _ = self._edge(
+                        p, u[los_i[hit]], el[los_i[hit]], low.facade[hit], lam_m[los_i[hit]]
+                    )
+                    edge_loss[los_i[hit]] = np.where(delta < 0.0, knife_edge_loss_db(nu), 0.0)
+        # ---- atmosphere, broadcast ephemeris error and the noise-free pseudorange
         llh = ecef_to_llh(p_rx)
-        iono = klobuchar_l1_delay_m(
-            self.iono8, float(llh[0]), float(llh[1]), el, az, t_true_tow_s
-        ) * iono_scale_to(carrier_hz(sats))
-        tropo = saastamoinen_delay_m(float(llh[0]), float(llh[2]), el, self.settings.humidity)
+        lat, lon = float(llh[0]), float(llh[1])
+        scale = iono_scale_to(carrier_hz(sats))
+        iono_l1, iono_kb_l1 = self.iono_truth.delays_l1_m(lat, lon, el, az, t_true_tow_s)
+        iono, iono_rx = iono_l1 * scale, iono_kb_l1 * scale
+        # the carrier phase advances by what the code is delayed: Doppler sees -dI/dt (code-carrier divergence)
+        v_rel_all = (st_v - v_rx) @ self.r_enu_ecef.T
+        du_all = (v_rel_all - np.sum(v_rel_all * u, axis=1, keepdims=True) * u) / rho[:, None]
+        h_s = 0.5
+        u_next = u + h_s * du_all
+        el_next = np.arcsin(np.clip(u_next[:, 2] / np.linalg.norm(u_next, axis=1), -1.0, 1.0))
+        az_next = np.mod(np.arctan2(u_next[:, 0], u_next[:, 1]), 2 * math.pi)
+        iono_next, _ = self.iono_truth.delays_l1_m(lat, lon, el_next, az_next, t_true_tow_s + h_s)
+        iono_rate = (iono_next - iono_l1) * scale / h_s
+        tropo_rx = saastamoinen_delay_m(lat, float(llh[2]), el, 0.7)
+        if self.errors.tropo:
+            wet = float(np.interp(t_true_tow_s, self.wet_grid_tow_s, self.wet_offset_m))
+            tropo = tropo_truth_m(lat, float(llh[2]), el, self.errors, wet)
+        else:
+            tropo = saastamoinen_delay_m(lat, float(llh[2]), el, self.settings.humidity)
+        eph, eph_rate = self.sisre.error_m(sats, t_true_tow_s)
         tgd = np.nan_to_num(tgd)
-        range_m = pr_geo_clk_m + C_MPS * tgd + iono + tropo + extra
+        range_m = pr_geo_clk_m + C_MPS * tgd + iono + tropo + eph + extra
         return EpochSignals(
             sat=sats,
             cls=cls,
@@ -292,10 +403,44 @@ class SignalModel:
             el_rad=el,
             az_rad=az,
             range_m=range_m,
-            rate_mps=rate_mps + extra_rate,
+            rate_mps=rate_mps + extra_rate + eph_rate - iono_rate,
             iono_m=iono,
             tropo_m=tropo,
+            iono_resid_m=iono - iono_rx,
+            tropo_resid_m=tropo - tropo_rx,
+            eph_m=eph,
+            diffracted=diffracted,
+            diffraction_m=diff_m,
+            edge_loss_db=edge_loss,
         )
+
+    def _edge(
+        self,
+        p_enu_m: FloatArray,
+        u: FloatArray,
+        el_rad: FloatArray,
+        facade: IntArray,
+        lam_m: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Knife edge at the roof of ``facade`` in the vertical plane of the satellite's azimuth (the facade
+        plane met at the horizontal distance ``d_h = d_perp / (-u_h . n)``).
+
+        Returns the Fresnel-Kirchhoff parameter ``nu = 2 sin(delta / 2) sqrt(2 d1 / lambda)`` (plane wave,
+        ``d2 -> inf``), the antenna-to-edge distance ``d1``, the edge's elevation minus the ray's ``delta``
+        (> 0: the edge hides the satellite) and the edge point (ENU, 5 cm above the roof).
+        """
+        fac = self.world.facades
+        horiz = u[:, :2] / np.maximum(np.linalg.norm(u[:, :2], axis=1, keepdims=True), 1e-12)
+        d_perp = np.sum((p_enu_m - fac.p0_m[facade]) * fac.normal[facade], axis=1)
+        d_h = np.maximum(d_perp, 0.0) / np.maximum(-np.sum(horiz * fac.normal[facade][:, :2], axis=1), 1e-3)
+        dz = fac.height_m[facade] - p_enu_m[2]
+        d1 = np.hypot(d_h, dz)
+        delta = np.arctan2(dz, d_h) - el_rad
+        nu = 2.0 * np.sin(delta / 2.0) * np.sqrt(2.0 * d1 / lam_m)
+        edge = np.column_stack(
+            [p_enu_m[0] + d_h * horiz[:, 0], p_enu_m[1] + d_h * horiz[:, 1], dz + p_enu_m[2] + 0.05]
+        )
+        return nu, d1, delta, edge
 
 
 @dataclass(frozen=True)
@@ -488,11 +633,47 @@ def double_reflections(
     return DoubleReflections(fa, fb, extra, loss_out)
 
 
-class ReceiverErrors:
-    """Stateful error processes of the receiver (per-satellite Gauss-Markov states), seeded."""
+@dataclass(frozen=True)
+class Observation:
+    """What the receiver makes of S signals at one epoch (structure of arrays)."""
 
-    def __init__(self, sats: npt.NDArray[np.str_], settings: GnssSettings, rng: np.random.Generator) -> None:
+    cn0_dbhz: FloatArray
+    """(S,) C/N0 [dB-Hz] (not rounded)."""
+    tracked: BoolArray
+    """(S,) received and above the tracking threshold."""
+    multipath_m: FloatArray
+    """(S,) code multipath of LOS signals and code tracking error of NLOS ones [m]."""
+    noise_m: FloatArray
+    """(S,) white code noise [m]."""
+    doppler_noise_hz: FloatArray
+    """(S,) Doppler noise [Hz]."""
+
+    @property
+    def pr_error_m(self) -> FloatArray:
+        """(S,) pseudorange error added by the receiver [m]."""
+        return np.asarray(self.multipath_m + self.noise_m)
+
+
+class ReceiverErrors:
+    """Stateful error processes of the receiver (per-satellite Gauss-Markov states), seeded.
+
+    LOS code multipath ``sigma = multipath_los_m g(el) h``, ``g(el) = (0.15 + exp(-el / 20 deg)) / (0.15 +
+    exp(-15 / 20))`` (1 at 15 deg, 0.26 at the zenith; the exponential elevation model of Euler and Goad 1991,
+    Bull. Geod. 65), ``h = clip(10^(-(C/N0 - C/N0_nominal) / 20), 0.5, 4)`` larger for a LOS signal weaker than
+    the nominal one at its elevation (an attenuated direct ray against the ground and facade reflections); NLOS
+    code tracking error ``sigma = multipath_nlos_m clip(10^(-(C/N0 - 35) / 20), 0.5, 4)``; both Gauss-Markov
+    with 10 s. White code noise ``code_noise_floor_m + code_noise_at_35dbhz_m 10^(-(C/N0 - 35) / 20)``.
+    """
+
+    def __init__(
+        self,
+        sats: npt.NDArray[np.str_],
+        settings: GnssSettings,
+        rng: np.random.Generator,
+        errors: ErrorBudget | None = None,
+    ) -> None:
         self.settings = settings
+        self.errors = ErrorBudget() if errors is None else errors
         self.rng = rng
         self.index = {str(s): i for i, s in enumerate(sats)}
         n = len(sats)
@@ -516,22 +697,29 @@ class ReceiverErrors:
         self.mp = self._step(self.mp, dt_s, 10.0, 1.0, r.standard_normal((n,)))
         self.mp_nlos = self._step(self.mp_nlos, dt_s, 10.0, 1.0, r.standard_normal((n,)))
 
-    def observe(self, sig: EpochSignals) -> tuple[FloatArray, BoolArray, FloatArray, FloatArray]:
-        """C/N0 [dB-Hz], tracked flag, pseudorange error [m], Doppler noise [Hz] per satellite of ``sig``."""
+    def observe(self, sig: EpochSignals) -> Observation:
+        """C/N0, tracking, code multipath / tracking error, code and Doppler noise of the signals ``sig``."""
         s = self.settings
         idx = np.array([self.index[str(x)] for x in sig.sat], dtype=np.int64)
         sin_el = np.sin(np.maximum(sig.el_rad, 0.0))
-        cn0 = s.cn0_horizon_dbhz + (s.cn0_zenith_dbhz - s.cn0_horizon_dbhz) * np.sqrt(sin_el)
-        cn0 = cn0 + self.cn0_offset[idx] + self.cn0_noise[idx]
+        nominal = s.cn0_horizon_dbhz + (s.cn0_zenith_dbhz - s.cn0_horizon_dbhz) * np.sqrt(sin_el)
+        cn0 = nominal + self.cn0_offset[idx] + self.cn0_noise[idx]
         nlos = sig.cls == int(SignalClass.NLOS)
-        loss = np.where(nlos, sig.loss_db + np.abs(self.fading[idx]), 0.0)
+        loss = np.where(nlos, sig.loss_db + np.abs(self.fading[idx]), sig.edge_loss_db)
         cn0 = cn0 - loss - np.where(sig.foliage, s.foliage_loss_db, 0.0)
         cn0 = np.minimum(cn0, 52.0)
         tracked = (sig.cls != int(SignalClass.BLOCKED)) & (cn0 >= s.cn0_threshold_dbhz)
         sigma = s.code_noise_floor_m + s.code_noise_at_35dbhz_m * 10.0 ** (-(cn0 - 35.0) / 20.0)
-        mp = s.multipath_los_m * ((1.0 - sin_el) + 0.2) * self.mp[idx]
-        mp = mp + np.where(nlos, s.multipath_nlos_m * self.mp_nlos[idx], 0.0)
-        err = mp + sigma * self.rng.standard_normal(idx.shape[0])
+        el_deg = np.degrees(sig.el_rad)
+        g_el = (0.15 + np.exp(-el_deg / 20.0)) / (0.15 + math.exp(-15.0 / 20.0))
+        h_los = np.clip(10.0 ** (-(cn0 - nominal) / 20.0), 0.5, 4.0)
+        h_nlos = np.clip(10.0 ** (-(cn0 - 35.0) / 20.0), 0.5, 4.0)
+        mp = np.zeros(idx.shape[0])
+        if self.errors.multipath:
+            mp = np.where(~nlos, s.multipath_los_m * g_el * h_los * self.mp[idx], 0.0)
+        if self.errors.nlos_tracking:
+            mp = mp + np.where(nlos, s.multipath_nlos_m * h_nlos * self.mp_nlos[idx], 0.0)
+        noise = sigma * self.rng.standard_normal(idx.shape[0])
         d_sigma = s.doppler_noise_hz * 10.0 ** (-(cn0 - 45.0) / 20.0) * np.where(nlos, 2.0, 1.0)
         d_err = d_sigma * self.rng.standard_normal(idx.shape[0])
-        return cn0, tracked, err, d_err
+        return Observation(cn0, tracked, mp, noise, d_err)

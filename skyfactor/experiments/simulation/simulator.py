@@ -18,6 +18,7 @@ from ...errors import ConfigError
 from ...gnss.frames import llh_to_ecef
 from ...gnss.rinex_nav import NavData, read_nav
 from ...gnss.time import datetime_to_gps, gps_leap_seconds
+from .budget import CalibrationErrors, draw_calibration
 from .gnss_sim import GnssRecording, simulate_gnss
 from .orbits import nominal_nav
 from .scene import Scene
@@ -27,8 +28,20 @@ from .world import StreetAxis, World, build_world
 
 __all__ = ["STREAMS", "Simulator"]
 
-STREAMS = ("layout", "orbits", "trajectory", "imu", "gnss", "lidar", "camera")
-"""The independent random streams spawned from the seed, in spawn order (changing it changes every recording)."""
+STREAMS = (
+    "layout",
+    "orbits",
+    "trajectory",
+    "imu",
+    "gnss",
+    "lidar",
+    "camera",
+    "errors",
+    "calibration",
+    "receiver",
+)
+"""The independent random streams spawned from the seed, in spawn order (changing it changes every recording;
+streams appended at the end leave the earlier ones as they were)."""
 
 
 class Simulator:
@@ -55,7 +68,10 @@ class Simulator:
         self.leap_s = leap
         self.origin_llh = np.array([math.radians(scene.lat_deg), math.radians(scene.lon_deg), scene.h_m])
         self.origin_ecef_m = llh_to_ecef(self.origin_llh)
-        duration = self.epochs - 1 + 2.0
+        rx = scene.receiver
+        duration = (self.epochs - 1) * (
+            1.0 / rx.rate_hz + rx.late_epoch_s * (rx.late_epoch_probability > 0)
+        ) + 2.0
         self.axis = StreetAxis(
             scene.street_azimuth_rad,
             math.radians(scene.street_meander_deg),
@@ -91,8 +107,18 @@ class Simulator:
                 f"scene {scene.source}: the navigation data has no satellites of {list(scene.gnss.systems)}"
             )
         self.model = SignalModel(
-            self.world, self.nav, sats, scene.gnss, self.origin_ecef_m, self.rngs["gnss"]
+            self.world,
+            self.nav,
+            sats,
+            scene.gnss,
+            self.origin_ecef_m,
+            self.rngs["gnss"],
+            errors=scene.errors,
+            errors_rng=self.rngs["errors"],
+            t0_tow_s=self.tow0_s,
         )
+        self.calibration: CalibrationErrors = draw_calibration(scene.errors, self.rngs["calibration"])
+        """True minus calibrated camera and LiDAR parameters (``dataset.toml`` holds the calibrated ones)."""
 
     def run_gnss(self, noise: bool = True) -> GnssRecording:
         """Simulate the receiver over all epochs."""
@@ -105,6 +131,9 @@ class Simulator:
             self.scene.gnss,
             self.rngs["gnss"],
             noise,
+            receiver=self.scene.receiver,
+            errors=self.scene.errors,
+            rng_receiver=self.rngs["receiver"],
         )
 
     def imu(self) -> ImuSamples:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from skyfactor.experiments.simulation import Simulator, load_scene, simulate
+from skyfactor.experiments.simulation.gnss_sim import BUDGET_TERMS
 from skyfactor.experiments.simulation.render import Renderer, camera_from_settings, sun_direction_enu
 from skyfactor.experiments.simulation.scene import CameraSettings
 from skyfactor.experiments.simulation.world import StreetAxis, build_world
@@ -47,7 +48,8 @@ def test_recording_files_and_dataset_toml(recording) -> None:  # type: ignore[no
     assert len(rows) == 1 + 4
     with (out / "truth/signals.csv").open() as f:
         sig = list(csv.DictReader(f))
-    assert list(sig[0]) == "week,tow,sat,class,extra_delay_m,cn0_dbhz,el_deg,az_deg,reflector".split(",")
+    assert list(sig[0])[:9] == "week,tow,sat,class,extra_delay_m,cn0_dbhz,el_deg,az_deg,reflector".split(",")
+    assert list(sig[0])[9:] == list(BUDGET_TERMS)  # the per-signal error terms follow the contract's columns
     classes = {r["class"] for r in sig}
     assert classes <= {"los", "nlos", "blocked"} and "nlos" in classes
     for r in sig:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from skyfactor.experiments.simulation import Simulator, load_scene, signal_stats
+from skyfactor.experiments.simulation.scene import ErrorBudget, Scene
 from skyfactor.experiments.simulation.signals import SignalClass, specular_reflections
 from skyfactor.experiments.simulation.world import StreetAxis, build_world
 
@@ -56,28 +58,38 @@ def test_blocked_leg_invalidates_the_reflection(make_wall_scene, unit_enu) -> No
     assert ref.facade[0] == -1  # the leg from the east wall towards the western satellite hits the blocker
 
 
-def test_open_sky_has_no_nlos_and_wls_at_noise_level(tmp_path: Path) -> None:
+def _open_sky_wls_2d_m(
+    tmp_path: Path, scene: Scene, seed: int, epochs: int
+) -> tuple[np.ndarray, dict[str, float]]:
     from skyfactor.estimation.wls import WlsSettings
     from skyfactor.experiments.simulation.recording import write_gnss_files
     from skyfactor.experiments.spp import run_spp
     from skyfactor.gnss.frames import ecef_to_enu
-    from skyfactor.gnss.weighting import Cn0ElevationWeighting
 
-    sim = Simulator(load_scene("open-sky"), 40, seed=11)
+    sim = Simulator(scene, epochs, seed=seed)
     rec = sim.run_gnss()
-    stats = signal_stats(rec)
+    files = write_gnss_files(sim, rec, tmp_path)
+    sol = run_spp(files["obs"], [files["nav"]], WlsSettings(systems=("G", "C")))
+    truth = sim.model.enu_to_ecef(sim.trajectory.at(rec.t_rel_s - rec.clock_bias_s).p_enu_m)
+    enu = np.array([ecef_to_enu(p, t) for p, t in zip(sol.solution.p_ecef_m, truth, strict=True)])
+    return np.hypot(enu[:, 0], enu[:, 1]), signal_stats(rec)
+
+
+def test_open_sky_error_comes_from_the_budget(tmp_path: Path, open_sky_scene: Scene) -> None:
+    """Open sky: no NLOS; WLS (RTKLIB weighting) is off by a real receiver's 0.7-4 m with the error budget
+    and at the noise level (< 1 m) with every error source of the budget switched off."""
+    off = ErrorBudget(
+        iono=False, tropo=False, ephemeris=False, multipath=False, nlos_tracking=False, diffraction=False
+    )
+    err_on, stats = _open_sky_wls_2d_m(tmp_path / "on", open_sky_scene, 11, 40)
+    err_off, _ = _open_sky_wls_2d_m(tmp_path / "off", replace(open_sky_scene, errors=off), 11, 40)
     assert stats["nlos_mean"] == 0.0
     assert stats["los_mean"] >= 12
-    files = write_gnss_files(sim, rec, tmp_path)
-    sol = run_spp(
-        files["obs"], [files["nav"]], WlsSettings(systems=("G", "C"), weighting=Cn0ElevationWeighting())
-    )
-    truth = sim.model.enu_to_ecef(sim.trajectory.at(rec.t_rel_s).p_enu_m)
-    enu = np.array([ecef_to_enu(p, t) for p, t in zip(sol.solution.p_ecef_m, truth, strict=True)])
-    err_2d = np.hypot(enu[:, 0], enu[:, 1])
-    assert np.all(np.isfinite(err_2d))
-    assert float(np.mean(err_2d)) < 2.0
-    assert float(np.max(err_2d)) < 5.0
+    assert np.all(np.isfinite(err_on)) and np.all(np.isfinite(err_off))
+    rms_on = float(np.sqrt(np.mean(err_on**2)))
+    assert 0.7 < rms_on < 4.0
+    assert float(np.mean(err_off)) < 1.0
+    assert rms_on > 1.5 * float(np.sqrt(np.mean(err_off**2)))
 
 
 def test_doppler_rate_matches_the_range_derivative() -> None:
@@ -99,7 +111,8 @@ def test_doppler_rate_matches_the_range_derivative() -> None:
             & (mid.facade == minus.facade)
         )
         same &= mid.cls != int(SignalClass.BLOCKED)
-        fd = (plus.range_m - minus.range_m) / (2 * h)
+        # Doppler follows the carrier, whose ionospheric term has the opposite sign of the code's
+        fd = ((plus.range_m - 2 * plus.iono_m) - (minus.range_m - 2 * minus.iono_m)) / (2 * h)
         np.testing.assert_allclose(fd[same], mid.rate_mps[same], atol=0.02)
         for c in n_checked:
             n_checked[c] += int(np.sum(same & (mid.cls == c)))
