@@ -65,23 +65,45 @@ def test_nested_window_and_weighting_settings_are_real_fields() -> None:
 @pytest.mark.parametrize(
     ("edit", "match"),
     [
-        (("uncorrected_nlos_sigma_m = [10.0, 30.0]", "uncorrected_nlos_sigmaa_m = [10.0]"),
-         r"sweep.toml:12: \[settings\] uncorrected_nlos_sigmaa_m: unknown setting; did you mean uncorrected_nlos_sigma_m"),
-        (('methods = ["wls", "fg"]', 'methods = ["wls", "fgg"]'), r"sweep.toml:3: \[sweep\] methods: unknown method 'fgg'"),
-        (("uncorrected_nlos_sigma_m = [10.0, 30.0]", "uncorrected_nlos_sigma_m = []"),
-         r"sweep.toml:12: \[settings\] uncorrected_nlos_sigma_m: empty grid"),
-        (('scene = "canyon-regular"', 'scene = "canyon-nowhere"'), r"sweep.toml:6: \[\[recordings\]\] scene: no built-in scene 'canyon-nowhere'"),
+        (
+            ("uncorrected_nlos_sigma_m = [10.0, 30.0]", "uncorrected_nlos_sigmaa_m = [10.0]"),
+            r"sweep.toml:12: \[settings\] uncorrected_nlos_sigmaa_m: unknown setting; "
+            "did you mean uncorrected_nlos_sigma_m",
+        ),
+        (
+            ('methods = ["wls", "fg"]', 'methods = ["wls", "fgg"]'),
+            r"sweep.toml:3: \[sweep\] methods: unknown method 'fgg'",
+        ),
+        (
+            ("uncorrected_nlos_sigma_m = [10.0, 30.0]", "uncorrected_nlos_sigma_m = []"),
+            r"sweep.toml:12: \[settings\] uncorrected_nlos_sigma_m: empty grid",
+        ),
+        (
+            ('scene = "canyon-regular"', 'scene = "canyon-nowhere"'),
+            r"sweep.toml:6: \[\[recordings\]\] scene: no built-in scene 'canyon-nowhere'",
+        ),
         (('scene = "canyon-regular"', 'scene = "missing/scene.toml"'), r"scene.toml: no such file"),
-        (('fg_nc_kernel = ["huber"]', 'fg_nc_kernel = ["hubr"]'), r"sweep.toml:14: \[settings\] fg_nc_kernel: must be one of"),
-        (("uncorrected_nlos_sigma_m = [10.0, 30.0]", "uncorrected_nlos_sigma_m = [-1.0]"),
-         r"sweep.toml:12: \[settings\] uncorrected_nlos_sigma_m: uncorrected_nlos_sigma_m must be >= 0 m"),
-        (("uncorrected_nlos_sigma_m = [10.0, 30.0]", 'uncorrected_nlos_sigma_m = ["ten"]'), r"must be a number"),
-        (('methods = ["wls", "fg"]', 'methods = ["fg"]'), r"\[sweep\] baseline: 'wls' is not among the methods"),
+        (
+            ('fg_nc_kernel = ["huber"]', 'fg_nc_kernel = ["hubr"]'),
+            r"sweep.toml:14: \[settings\] fg_nc_kernel: must be one of",
+        ),
+        (
+            ("uncorrected_nlos_sigma_m = [10.0, 30.0]", "uncorrected_nlos_sigma_m = [-1.0]"),
+            r"sweep.toml:12: \[settings\] uncorrected_nlos_sigma_m: uncorrected_nlos_sigma_m must be >= 0 m",
+        ),
+        (
+            ("uncorrected_nlos_sigma_m = [10.0, 30.0]", 'uncorrected_nlos_sigma_m = ["ten"]'),
+            r"must be a number",
+        ),
+        (
+            ('methods = ["wls", "fg"]', 'methods = ["fg"]'),
+            r"\[sweep\] baseline: 'wls' is not among the methods",
+        ),
         (("seeds = [1, 2]", "seeds = []"), r"\[\[recordings\]\] seeds: empty list"),
         (("epochs = 5", "epochs = 0"), r"epochs: expected integers in \[1, 86400\]"),
         (("sensors = false", "sensor = false"), r"\[\[recordings\]\] sensor: unknown key"),
     ],
-)  # fmt: skip
+)
 def test_bad_input_is_one_line_naming_file_line_and_key(
     tmp_path: Path, edit: tuple[str, str], match: str
 ) -> None:
