@@ -163,3 +163,12 @@ def test_engine_options_are_checked() -> None:
         make_engine(1, scheduler="localhost")
     with pytest.raises(ConfigError, match="only 'local' is known"):
         make_engine(1, cluster="slurm")
+
+
+def test_the_example_sweep_is_valid(repo_root: Path) -> None:
+    spec = load_sweep(repo_root / "examples" / "sweep_canyons.toml")
+    assert {r.label for r in spec.recordings} == {
+        "canyon-regular-s2020", "canyon-regular-s2022", "canyon-irregular-s2021", "canyon-irregular-s2023"
+    }  # fmt: skip
+    assert spec.n_cells == 4 * 5 * 2 and spec.baseline.value == "wls"
+    assert all(r.sensors for r in spec.recordings)  # the camera and LiDAR methods need the sensor bag
