@@ -9,24 +9,31 @@ camera calls NLOS (:attr:`~skyfactor.perception.classes.Visibility.NLOS`):
 - without one: kept as it is (:attr:`UncorrectedNlos.KEEP`, its variance raised by ``uncorrected_sigma_m^2``)
   or left out (:attr:`UncorrectedNlos.EXCLUDE`).
 
+Records the camera calls FOLIAGE (:attr:`~skyfactor.perception.classes.Visibility.FOLIAGE`) are used as LOS
+with the inflated variance of :func:`skyfactor.factors.noise.foliage_variance_m2`,
+``sigma^2 = (sigma_wls^2 + sigma_canopy^2) / c``; :func:`foliage_extra_variance_m2` gives its excess over the
+ordinary variance, which every method that reads the camera adds (``wls-ne``, ``wls-nc``, ``fg-nc``,
+``window``).
+
 A confidence that is NaN (no camera call to trust) counts as 0, which the noise model clamps to its
-``min_confidence``: the correction is applied with the largest inflation. WLS methods use the offsets and
-exclusions only (their weights stay RTKLIB's); graph methods also add :attr:`NlosCorrection.var_extra_m2`.
+``min_confidence``: the correction is applied with the largest inflation. WLS methods use the offsets,
+exclusions and the FOLIAGE inflation only (their NLOS weights stay RTKLIB's); graph methods add all of
+:attr:`NlosCorrection.var_extra_m2`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
 
 from ..errors import ConfigError
-from ..factors.noise import NlosNoiseSettings, nlos_variance_m2
+from ..factors.noise import FoliageNoiseSettings, NlosNoiseSettings, foliage_variance_m2, nlos_variance_m2
 from ..perception.classes import Visibility
 
-__all__ = ["NlosCorrection", "UncorrectedNlos", "corrected_nlos"]
+__all__ = ["NlosCorrection", "UncorrectedNlos", "corrected_nlos", "foliage_extra_variance_m2"]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -58,9 +65,18 @@ class NlosCorrection:
     """Records to leave out (the uncorrected NLOS with :attr:`UncorrectedNlos.EXCLUDE`)."""
     var_m2: FloatArray
     """Variance of each record [m^2]: the inflated one where corrected, ``var_wls + uncorrected_sigma^2``
-    where kept uncorrected, ``var_wls`` elsewhere (NaN where ``var_wls`` is)."""
+    where kept uncorrected, the FOLIAGE one where FOLIAGE, ``var_wls`` elsewhere (NaN where ``var_wls`` is)."""
     var_extra_m2: FloatArray
-    """``var_m2 - var_wls`` where corrected or kept uncorrected, 0 elsewhere [m^2] (always finite)."""
+    """``var_m2 - var_wls`` where corrected, kept uncorrected or FOLIAGE, 0 elsewhere [m^2] (always finite)."""
+    foliage: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    """FOLIAGE records (used as LOS with the inflated variance); empty when built without."""
+
+    @property
+    def foliage_extra_m2(self) -> FloatArray:
+        """:attr:`var_extra_m2` on the FOLIAGE records only, 0 elsewhere [m^2]: what a WLS method adds."""
+        if self.foliage.shape != self.var_extra_m2.shape:
+            return np.zeros_like(self.var_extra_m2)
+        return np.where(self.foliage, self.var_extra_m2, 0.0)
 
 
 def corrected_nlos(
@@ -74,6 +90,7 @@ def corrected_nlos(
     uncorrected_sigma_m: float = 0.0,
     noise: NlosNoiseSettings = NlosNoiseSettings(),
     considered: npt.ArrayLike | None = None,
+    foliage_noise: FoliageNoiseSettings = FoliageNoiseSettings(),
 ) -> NlosCorrection:
     """The :class:`NlosCorrection` of M records (see the module docstring).
 
@@ -81,7 +98,8 @@ def corrected_nlos(
     probability that the class is right (NaN counts as 0); ``reflection_delay_m`` (M,) reflection delay [m] (NaN: none);
     ``delay_spread_m`` (M,) spread of the reflector candidates' delays [m] (NaN counts as 0); ``var_wls_m2``
     (M,) the ordinary variance [m^2] (NaN where unknown: a corrected record then takes the median of the
-    known ones, or 25 m^2 when none is known); ``considered`` (M,) the records the method may use (None: all).
+    known ones, or 25 m^2 when none is known); ``considered`` (M,) the records the method may use (None: all);
+    ``foliage_noise`` the inflation of the FOLIAGE records (:func:`foliage_extra_variance_m2`).
     """
     c = np.asarray(cls)
     conf = np.asarray(confidence, dtype=np.float64)
@@ -122,6 +140,13 @@ def corrected_nlos(
         )
         var[corrected] = nn.var_m2
         extra[corrected] = nn.var_m2 - nn.var_wls_m2
+    foliage = c == Visibility.FOLIAGE
+    if considered is not None:
+        foliage = foliage & np.asarray(considered, dtype=bool)
+    if np.any(foliage):
+        extra_f = foliage_extra_variance_m2(c, conf, var_wls, foliage_noise)
+        extra[foliage] = extra_f[foliage]
+        var[foliage] = np.where(np.isfinite(var_wls), var_wls, np.nan)[foliage] + extra_f[foliage]
     exclude = uncorr if policy is UncorrectedNlos.EXCLUDE else np.zeros(m, dtype=bool)
     if policy is UncorrectedNlos.KEEP:
         extra[uncorr] = uncorrected_sigma_m**2
@@ -133,4 +158,38 @@ def corrected_nlos(
         exclude=exclude,
         var_m2=var,
         var_extra_m2=extra,
+        foliage=foliage,
     )
+
+
+def foliage_extra_variance_m2(
+    cls: npt.ArrayLike,
+    confidence: npt.ArrayLike,
+    var_wls_m2: npt.ArrayLike,
+    settings: FoliageNoiseSettings = FoliageNoiseSettings(),
+) -> FloatArray:
+    """(M,) variance added to the FOLIAGE records [m^2], 0 elsewhere: :func:`foliage_variance_m2` minus the
+    ordinary variance.
+
+    ``cls`` (M,) :class:`~skyfactor.perception.classes.Visibility` codes; ``confidence`` (M,) the camera's
+    confidence (NaN counts as 0: the largest inflation); ``var_wls_m2`` (M,) the ordinary variance [m^2] (NaN
+    where unknown: the median of the known ones, or 25 m^2, as for corrected NLOS).
+    """
+    c = np.asarray(cls)
+    conf = np.asarray(confidence, dtype=np.float64)
+    var_wls = np.asarray(var_wls_m2, dtype=np.float64)
+    if conf.shape != c.shape or var_wls.shape != c.shape:
+        raise ConfigError(
+            f"foliage_extra_variance_m2: confidence {conf.shape} and var_wls_m2 {var_wls.shape} must have "
+            f"one value per record ({c.shape[0]})"
+        )
+    out = np.zeros(c.shape[0])
+    fol = c == Visibility.FOLIAGE
+    if not np.any(fol):
+        return out
+    known = np.isfinite(var_wls)
+    fill = float(np.median(var_wls[known])) if np.any(known) else DEFAULT_VAR_WLS_M2
+    v0 = np.where(known, var_wls, fill)[fol]
+    cf = np.clip(np.nan_to_num(conf[fol], nan=0.0), 0.0, 1.0)
+    out[fol] = foliage_variance_m2(v0, cf, settings) - v0
+    return out

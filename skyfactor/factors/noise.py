@@ -20,10 +20,27 @@ of a full measurement (the likelihood raised to the power ``c``), which divides 
 ``sigma^2 = (v + (1 - c) d^2) / c``. Its limits: ``c = 1`` gives ``v`` (nothing beyond the correction's own
 error); ``c -> 0`` gives ``sigma -> inf`` (an unusable measurement). Below ``min_confidence`` the measurement is
 given ``c = min_confidence``, i.e. ``1 / min_confidence`` times its variance at least.
+
+A pseudorange the camera calls FOLIAGE (its direction crosses a tree canopy) is used as LOS with the inflated
+variance of :func:`foliage_variance_m2`::
+
+    sigma^2 = (sigma_wls^2 + sigma_canopy^2) / c
+
+What the literature says about L-band signals through trees, and why the model is additive and not a
+correction: leaves and branches attenuate and scatter, they rarely reflect. Single-tree attenuation at L-band
+measured by Vogel and Goldhirsh (IEEE Trans. Antennas Propag. 34(12), 1986; 36(3), 1988) is about 10 dB on
+average, 20 dB at worst through dense canopy, and ITU-R P.833 gives the specific attenuation of in-leaf
+vegetation at 1-2 GHz as a fraction of a dB to about 1 dB per metre of canopy. Through that loss the code
+tracking noise grows (its variance goes as 1 / (C/N0)), and the scattered and diffracted components that
+survive bias the code by metres at most; no single reflector delay exists to subtract, so nothing is
+corrected. ``sigma_canopy`` [m] is that extra, unmodelled code error; a weighting that reads the measured C/N0
+already sees the attenuation. The confidence ``c`` tempers the measurement as for NLOS: a FOLIAGE call trusted
+with ``c`` counts as ``c`` of a measurement (``c = 1``: ``sigma_wls^2 + sigma_canopy^2``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +48,14 @@ import numpy.typing as npt
 
 from ..errors import ConfigError
 
-__all__ = ["NlosNoise", "NlosNoiseSettings", "candidate_delay_spread_m", "nlos_variance_m2"]
+__all__ = [
+    "FoliageNoiseSettings",
+    "NlosNoise",
+    "NlosNoiseSettings",
+    "candidate_delay_spread_m",
+    "foliage_variance_m2",
+    "nlos_variance_m2",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -113,3 +137,38 @@ def nlos_variance_m2(
         var_class_m2=np.asarray(var_class),
         var_reflector_m2=np.asarray(var_refl),
     )
+
+
+@dataclass(frozen=True)
+class FoliageNoiseSettings:
+    """Settings of the FOLIAGE noise inflation ``sigma^2 = (sigma_wls^2 + sigma_canopy^2) / c``."""
+
+    sigma_canopy_m: float = 2.0
+    """``sigma_canopy``: extra code error of a signal through a tree canopy (scattering, diffraction, the
+    tracking noise of a weaker signal) beyond the ordinary variance [m]."""
+    min_confidence: float = 0.1
+    """Confidences below this are clamped to it (the variance grows by ``1 / min_confidence`` at most)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sigma_canopy_m) and self.sigma_canopy_m >= 0.0):
+            raise ConfigError(f"sigma_canopy_m must be a finite number >= 0 m, got {self.sigma_canopy_m}")
+        if not 0.0 < self.min_confidence <= 1.0:
+            raise ConfigError(f"min_confidence must be in (0, 1], got {self.min_confidence}")
+
+
+def foliage_variance_m2(
+    var_wls_m2: npt.ArrayLike,
+    confidence: npt.ArrayLike,
+    settings: FoliageNoiseSettings = FoliageNoiseSettings(),
+) -> FloatArray:
+    """Variance [m^2] of pseudoranges through foliage used as LOS, ``(sigma_wls^2 + sigma_canopy^2) / c``.
+
+    ``var_wls_m2`` the ordinary variance [m^2]; ``confidence`` the camera's confidence in the FOLIAGE call, in
+    [0, 1] (clamped below to ``settings.min_confidence``). Arrays broadcast. See the module docstring for the
+    literature behind the model.
+    """
+    c = np.asarray(confidence, dtype=np.float64)
+    if np.any(~np.isfinite(c)) or np.any((c < 0.0) | (c > 1.0)):
+        raise ConfigError(f"foliage confidence must be in [0, 1], got {np.atleast_1d(c)[:5].tolist()}")
+    var_wls = np.asarray(var_wls_m2, dtype=np.float64)
+    return np.asarray((var_wls + settings.sigma_canopy_m**2) / np.maximum(c, settings.min_confidence))

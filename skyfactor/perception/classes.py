@@ -20,8 +20,9 @@ __all__ = ["UnknownReason", "Visibility", "VisibilityMethod", "class_labels", "r
 class Visibility(IntEnum):
     """Visibility class of a satellite; the integer is the code stored in per-record ``int8`` arrays.
 
-    Code 3 is kept for ``FOLIAGE`` (a direction through vegetation: attenuated, not blocked), which the
-    three-class sky masks can already tell apart.
+    ``FOLIAGE`` (code 3) is a direction through vegetation: leaves attenuate and scatter the signal, they
+    rarely reflect it, so it is neither clean LOS nor NLOS; the estimators use it as LOS with the inflated
+    noise of :func:`skyfactor.factors.noise.foliage_variance_m2`.
     """
 
     LOS = 0
@@ -30,10 +31,12 @@ class Visibility(IntEnum):
     """Not line of sight: the direction is behind an obstacle (the signal, if any, is reflected)."""
     UNKNOWN = 2
     """Cannot tell; an :class:`UnknownReason` says why."""
+    FOLIAGE = 3
+    """Through vegetation: the direction is on a tree canopy (received attenuated, used as LOS with more noise)."""
 
     @property
     def label(self) -> str:
-        """The name in CSV files and ARCHITECTURE.md: ``los``, ``nlos``, ``unknown``."""
+        """The name in CSV files and ARCHITECTURE.md: ``los``, ``nlos``, ``unknown``, ``foliage``."""
         return self.name.lower()
 
     @classmethod

@@ -1,4 +1,4 @@
-"""Satellite visibility (LOS / NLOS / unknown) with a confidence, from a sky mask and a camera model.
+"""Satellite visibility (LOS / NLOS / foliage / unknown) with a confidence, from a sky mask and a camera model.
 
 Two rules (``method=``):
 
@@ -26,6 +26,16 @@ binary mask). On a boundary the confidence is 0.5; deep in clean sky or deep beh
 Dividing ``s`` and ``sigma_px`` by the local image scale (px per rad) gives the same ratio in radians on the
 sky; :attr:`VisibilityCall.boundary_distance_rad` reports ``s`` that way.
 
+FOLIAGE: a satellite the rule calls NLOS whose pixel falls on vegetation is FOLIAGE (through a canopy:
+attenuated, not reflected) when the sky is what lies behind the canopy. Going up in elevation along the
+satellite's azimuth from its pixel in steps of ``foliage_step_rad``, the first sample that is not vegetation
+must be sky (a street tree seen against a tower hides the tower's facade: NLOS), or the canopy reaches the
+zenith. Vegetation comes from, in this order, a three-class mask (128 = vegetation, the datasets'
+convention), a segmentation's ``vegetation_prob_work`` map (work resolution, the three-class segmenter's
+interface), or the excess-green colour cue ``ExG = (2 g - r - b) / (r + g + b)`` (Woebbecke et al. 1995) of a
+colour image at the work resolution. The confidence of a FOLIAGE call is the NLOS call's confidence (the
+pixel is not sky) times the vegetation probability at the pixel.
+
 Satellites below ``min_elevation_rad``, outside the image or the fish-eye circle, or without a usable image
 are ``UNKNOWN`` with confidence 0 and an :class:`~skyfactor.perception.classes.UnknownReason`
 (``BELOW_HORIZON``, ``OUTSIDE_IMAGE``, ``OUTSIDE_CIRCLE``, ``NO_IMAGE``, ``UNDECIDED`` with the segmentation's
@@ -35,7 +45,8 @@ reason as the detail). The classes and reasons are the vocabulary of :mod:`skyfa
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -88,6 +99,14 @@ class VisibilitySettings:
     """Azimuth bins of the skyline profile."""
     skyline_run: int = 3
     """Consecutive sky samples that make the skyline (a reflection in a window is not the sky)."""
+    foliage: bool = True
+    """Decide FOLIAGE where vegetation evidence exists (False: every obstacle is NLOS, as before the class)."""
+    foliage_step_rad: float = math.radians(1.0)
+    """Elevation step of the search for what lies behind a canopy [rad]."""
+    vegetation_exg_min: float = 0.08
+    """Excess green ``(2 g - r - b) / (r + g + b)`` above which a pixel of a colour image is vegetation."""
+    vegetation_min_grey: float = 12.0
+    """Pixels darker than this mean grey level (0..255) carry no colour cue (not vegetation)."""
 
 
 @dataclass(frozen=True)
@@ -173,9 +192,64 @@ class _Maps:
     valid: bool
     reason: str
     full_mask: npt.NDArray[np.uint8] | None  # camera-resolution mask for the paper rule
+    vegetation: F32Array | None = None  # vegetation probability in the work frame (None: no evidence)
+    colour: npt.NDArray[np.uint8] | None = None  # camera-resolution BGR image for the colour cue
+
+    @property
+    def has_vegetation(self) -> bool:
+        return self.vegetation is not None or self.colour is not None
+
+    def vegetation_at(self, wxy: FloatArray, settings: VisibilitySettings, smooth: bool = True) -> FloatArray:
+        """Vegetation probability at work coordinates ``(N, 2)`` (bilinear on a map, or the colour cue)."""
+        if self.vegetation is not None:
+            if smooth:
+                return np.clip(_bilinear(self.vegetation, wxy), 0.0, 1.0)
+            return _sample_nearest(self.vegetation, wxy)
+        if self.colour is None:
+            return np.zeros(wxy.shape[0])
+        cam_xy = (wxy + 0.5) / self.scale + np.asarray(self.origin) - 0.5
+        return vegetation_cue(self.colour, cam_xy, settings)
 
     def to_work(self, xy: FloatArray) -> FloatArray:
         return np.asarray((xy - np.asarray(self.origin) + 0.5) * self.scale - 0.5)
+
+
+def _segmentation_vegetation(seg: SkySegmentation) -> F32Array | None:
+    """The segmentation's vegetation probability at work resolution, when it has one (three-class)."""
+    veg = getattr(seg, "vegetation_prob_work", None)
+    if veg is None:
+        return None
+    v = np.asarray(veg, dtype=np.float32)
+    return v if v.shape == seg.logit_work.shape else None
+
+
+def vegetation_cue(
+    image: npt.NDArray[np.generic], pixels_xy: FloatArray, settings: VisibilitySettings = VisibilitySettings()
+) -> FloatArray:
+    """(N,) vegetation probability (0 or 1) from the colour of a BGR image at camera pixels ``(N, 2)``.
+
+    A pixel is vegetation where the mean colour of its 3 x 3 neighbourhood has an excess green
+    ``(2 g - r - b) / (r + g + b)`` above ``settings.vegetation_exg_min`` and a mean grey level above
+    ``settings.vegetation_min_grey``; 0 outside the image or at NaN. Only the pixels asked for are read.
+    """
+    img = np.asarray(image)
+    h, w = img.shape[:2]
+    xy = np.nan_to_num(np.asarray(pixels_xy, dtype=np.float64), nan=-10.0)
+    xi = np.rint(xy[:, 0]).astype(np.intp)
+    yi = np.rint(xy[:, 1]).astype(np.intp)
+    inside = (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
+    out = np.zeros(xi.shape[0])
+    if not np.any(inside):
+        return out
+    off = np.arange(-1, 2)
+    xs = np.clip(xi[inside, None, None] + off[None, None, :], 0, w - 1)
+    ys = np.clip(yi[inside, None, None] + off[None, :, None], 0, h - 1)
+    bgr = img[ys, xs].reshape(-1, 9, 3).astype(np.float64).mean(axis=1)
+    b, g, r = bgr[:, 0], bgr[:, 1], bgr[:, 2]
+    total = b + g + r
+    exg = (2.0 * g - r - b) / np.maximum(total, 1.0)
+    out[inside] = (exg > settings.vegetation_exg_min) & (total > 3.0 * settings.vegetation_min_grey)
+    return out
 
 
 def _maps_from_input(
@@ -183,7 +257,9 @@ def _maps_from_input(
     camera: CameraModel,
     method: VisibilityMethod,
     sky_settings: SkySettings | None = None,
+    settings: VisibilitySettings = VisibilitySettings(),
 ) -> _Maps | None:
+    foliage = settings.foliage
     if data is None:
         return None
     if isinstance(data, SkySegmentation):
@@ -202,6 +278,7 @@ def _maps_from_input(
             valid=seg.valid,
             reason=seg.reason,
             full_mask=seg.mask if method is VisibilityMethod.PAPER else None,
+            vegetation=_segmentation_vegetation(seg),
         )
     arr = np.asarray(data)
     if arr.ndim not in (2, 3) or arr.shape[0] != camera.height or arr.shape[1] != camera.width:
@@ -213,11 +290,62 @@ def _maps_from_input(
     if arr.ndim == 3:  # a colour image: segment it here
         if method is VisibilityMethod.PAPER:
             mask = segment_sky_paper(arr, circle=horizon)
-            return _Maps(np.asarray(mask > 127), None, 1.0, (0.0, 0.0), horizon, True, "", mask)
+            colour = np.asarray(arr, np.uint8) if foliage else None
+            return _Maps(np.asarray(mask > 127), None, 1.0, (0.0, 0.0), horizon, True, "", mask, None, colour)
         seg = segment_sky(arr, sky_settings or SkySettings(), circle=horizon)
-        return _maps_from_input(seg, camera, method)
-    sky = np.asarray(arr > 127, dtype=np.bool_)
-    return _Maps(sky, None, 1.0, (0.0, 0.0), None, True, "", np.where(sky, 255, 0).astype(np.uint8))
+        maps = _maps_from_input(seg, camera, method, settings=settings)
+        if foliage and maps is not None and maps.vegetation is None and maps.valid:
+            maps = replace(maps, colour=np.asarray(arr, np.uint8))
+        return maps
+    # a mask: 255 sky, 128 vegetation (three-class), 0 building / not sky
+    sky = np.asarray(arr > 191, dtype=np.bool_)
+    is_veg = (arr > 63) & ~sky
+    veg = is_veg.astype(np.float32) if foliage and np.any(is_veg) else None
+    return _Maps(sky, None, 1.0, (0.0, 0.0), None, True, "", np.where(sky, 255, 0).astype(np.uint8), veg)
+
+
+def _sample_nearest(img: npt.NDArray[np.generic], xy: FloatArray, fill: float = 0.0) -> FloatArray:
+    """Nearest-pixel samples of a 2-D map at ``(N, 2)`` work coordinates; ``fill`` outside or at NaN."""
+    h, w = img.shape
+    xi = np.rint(np.nan_to_num(xy[:, 0], nan=-1.0)).astype(np.intp)
+    yi = np.rint(np.nan_to_num(xy[:, 1], nan=-1.0)).astype(np.intp)
+    inside = (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
+    out = np.full(xi.shape, fill, dtype=np.float64)
+    out[inside] = img[yi[inside], xi[inside]]
+    return out
+
+
+def _foliage(
+    maps: _Maps,
+    camera: CameraModel,
+    el: FloatArray,
+    az: FloatArray,
+    wxy: FloatArray,
+    heading_rad: float,
+    mount: CameraMount,
+    settings: VisibilitySettings,
+) -> tuple[npt.NDArray[np.bool_], FloatArray]:
+    """FOLIAGE flags of N obstructed satellites (work coordinates ``wxy``) and the vegetation probability at
+    their pixels: on vegetation, and the first non-vegetation sample above them (same azimuth) is sky."""
+    p_veg = maps.vegetation_at(wxy, settings)
+    on_veg = p_veg >= 0.5
+    fol = np.zeros(el.shape, dtype=bool)
+    if not np.any(on_veg):
+        return fol, p_veg
+    sel = np.flatnonzero(on_veg)
+    step = settings.foliage_step_rad
+    k = np.arange(1, max(2, math.ceil((math.pi / 2) / step) + 1))
+    eg = np.minimum(el[sel, None] + step * k[None, :], math.pi / 2 - 1e-6)  # (S, K) up to the zenith
+    ag = np.broadcast_to(az[sel, None], eg.shape)
+    pix, _ = sky_direction_to_pixel(camera, eg.ravel(), ag.ravel(), heading_rad, mount)
+    w = maps.to_work(pix)
+    veg = (maps.vegetation_at(w, settings, smooth=False) >= 0.5).reshape(eg.shape)
+    sky = (_sample_nearest(maps.sky.astype(np.float32), w) > 0.5).reshape(eg.shape)
+    not_veg = ~veg
+    first = np.argmax(not_veg, axis=1)
+    reaches_zenith = ~not_veg.any(axis=1)
+    fol[sel] = reaches_zenith | sky[np.arange(sel.size), first]
+    return fol, p_veg
 
 
 def _paper_rule(
@@ -302,7 +430,7 @@ def classify_satellites(
     detail = np.full(n, "", dtype=object)
     pix, in_img = sky_direction_to_pixel(camera, el, az, heading_rad, mount)
 
-    maps = _maps_from_input(mask_or_segmentation, camera, m, sky_settings)
+    maps = _maps_from_input(mask_or_segmentation, camera, m, sky_settings, settings)
     below = el < settings.min_elevation_rad
     reason[~in_img] = UnknownReason.OUTSIDE_IMAGE.value
     reason[below] = UnknownReason.BELOW_HORIZON.value
@@ -336,6 +464,11 @@ def classify_satellites(
         p = _phi(dist / sigma)
         cls[ok] = np.where(nlos, Visibility.NLOS, Visibility.LOS)
         conf[ok] = np.clip(0.5 + (p - 0.5) * np.clip(clean, 0.0, 1.0), 0.0, 1.0)
+        if settings.foliage and maps.has_vegetation and np.any(nlos):
+            idx = np.flatnonzero(ok)[nlos]
+            fol, p_veg = _foliage(maps, camera, el[idx], az[idx], wxy[nlos], heading_rad, mount, settings)
+            cls[idx[fol]] = Visibility.FOLIAGE
+            conf[idx[fol]] = conf[idx[fol]] * p_veg[fol]
         sd_px[ok] = s_px
         d_cam = _sky_dirs_for_scale(el[ok], az[ok], heading_rad, mount)
         scale = local_scale_px_per_rad(camera, d_cam).mean(axis=1)
@@ -359,22 +492,51 @@ def classify_satellites(
     )
 
 
-@dataclass(frozen=True)
 class SkylineProfile:
-    """Where the sky begins above the horizon, per azimuth around the camera (world azimuths)."""
+    """Where the sky begins above the horizon, per azimuth around the camera (world azimuths).
 
-    az_rad: FloatArray
-    """(K,) azimuth bin centres, clockwise from north, ascending over [0, 2 pi)."""
-    el_rad: FloatArray
-    """(K,) elevation at which the first run of sky begins going up from the horizon [rad]; NaN when none
-    (no sky along that azimuth, or it leaves the image)."""
+    ``SkylineProfile(az_rad, el_rad)`` holds a computed profile; :func:`skyline_profile` returns a lazy one
+    that computes an azimuth bin the first time :meth:`at` asks for it (a LiDAR reflection check reads a few
+    bins of the 720; the answer is the same as computing them all).
+    """
+
+    __slots__ = ("_column", "_el", "_known", "az_rad")
+
+    def __init__(
+        self,
+        az_rad: FloatArray,
+        el_rad: FloatArray | None = None,
+        column: Callable[[npt.NDArray[np.int64]], FloatArray] | None = None,
+    ) -> None:
+        if (el_rad is None) == (column is None):
+            raise ValueError("SkylineProfile needs either the elevations or a column function, not both")
+        self.az_rad: FloatArray = np.asarray(az_rad, dtype=np.float64)
+        """(K,) azimuth bin centres, clockwise from north, ascending over [0, 2 pi)."""
+        k = self.az_rad.size
+        self._el = np.full(k, np.nan) if el_rad is None else np.asarray(el_rad, dtype=np.float64)
+        self._known = np.full(k, el_rad is not None)
+        self._column = column
+
+    def _fill(self, bins: npt.NDArray[np.int64]) -> None:
+        missing = np.unique(bins[~self._known[bins]])
+        if missing.size and self._column is not None:
+            self._el[missing] = self._column(missing)
+            self._known[missing] = True
+
+    @property
+    def el_rad(self) -> FloatArray:
+        """(K,) elevation at which the first run of sky begins going up from the horizon [rad]; NaN when none
+        (no sky along that azimuth, or it leaves the image)."""
+        self._fill(np.arange(self.az_rad.size, dtype=np.int64))
+        return self._el
 
     def at(self, az_rad: npt.ArrayLike) -> FloatArray:
         """Skyline elevation [rad] at azimuths ``az_rad`` (nearest bin)."""
         a = np.mod(np.asarray(az_rad, dtype=np.float64), 2 * math.pi)
         k = self.az_rad.size
         i = np.mod(np.rint(a / (2 * math.pi) * k - 0.5).astype(np.int64), k)
-        return np.asarray(self.el_rad[i])
+        self._fill(np.atleast_1d(i))
+        return np.asarray(self._el[i])
 
 
 def skyline_profile(
@@ -384,33 +546,38 @@ def skyline_profile(
     mount: CameraMount,
     settings: VisibilitySettings = VisibilitySettings(),
 ) -> SkylineProfile:
-    """The :class:`SkylineProfile` of a segmented image (``settings.skyline_bins`` azimuths)."""
+    """The :class:`SkylineProfile` of a segmented image (``settings.skyline_bins`` azimuths, computed lazily)."""
     step = settings.skyline_step_rad
     n_az = settings.skyline_bins
     az = np.asarray((np.arange(n_az) + 0.5) * (2 * math.pi / n_az), dtype=np.float64)
     el = np.arange(0.5 * step, math.pi / 2, step)
-    eg, ag = np.meshgrid(el, az)  # (K, L)
-    pix, ok = sky_direction_to_pixel(camera, eg.ravel(), ag.ravel(), heading_rad, mount)
-    wxy = maps.to_work(pix)
-    h, w = maps.sky.shape
-    xi = np.rint(np.nan_to_num(wxy[:, 0], nan=-1.0)).astype(np.intp)
-    yi = np.rint(np.nan_to_num(wxy[:, 1], nan=-1.0)).astype(np.intp)
-    inside = ok & (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
-    sky = np.zeros(xi.shape, dtype=bool)
-    sky[inside] = maps.sky[yi[inside], xi[inside]]
-    if maps.circle is not None:
-        c = maps.circle
-        with np.errstate(invalid="ignore"):
-            sky &= np.hypot(pix[:, 0] - c.cx_px, pix[:, 1] - c.cy_px) <= c.radius_px
-    sky = sky.reshape(eg.shape)
     run = settings.skyline_run
-    csum = np.concatenate([np.zeros((n_az, 1), np.int64), np.cumsum(sky, axis=1)], axis=1)
-    starts = (csum[:, run:] - csum[:, :-run]) >= run  # (K, L - run + 1): a run of `run` sky samples
-    found = starts.any(axis=1)
-    first = np.argmax(starts, axis=1)
-    out = np.full(n_az, np.nan)
-    out[found] = el[first[found]] - 0.5 * step
-    return SkylineProfile(az, out)
+
+    def column(bins: npt.NDArray[np.int64]) -> FloatArray:
+        eg, ag = np.meshgrid(el, az[bins])  # (B, L)
+        pix, ok = sky_direction_to_pixel(camera, eg.ravel(), ag.ravel(), heading_rad, mount)
+        wxy = maps.to_work(pix)
+        h, w = maps.sky.shape
+        xi = np.rint(np.nan_to_num(wxy[:, 0], nan=-1.0)).astype(np.intp)
+        yi = np.rint(np.nan_to_num(wxy[:, 1], nan=-1.0)).astype(np.intp)
+        inside = ok & (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
+        sky = np.zeros(xi.shape, dtype=bool)
+        sky[inside] = maps.sky[yi[inside], xi[inside]]
+        if maps.circle is not None:
+            c = maps.circle
+            with np.errstate(invalid="ignore"):
+                sky &= np.hypot(pix[:, 0] - c.cx_px, pix[:, 1] - c.cy_px) <= c.radius_px
+        sky = sky.reshape(eg.shape)
+        nb = bins.size
+        csum = np.concatenate([np.zeros((nb, 1), np.int64), np.cumsum(sky, axis=1)], axis=1)
+        starts = (csum[:, run:] - csum[:, :-run]) >= run  # (B, L - run + 1): a run of `run` sky samples
+        found = starts.any(axis=1)
+        first = np.argmax(starts, axis=1)
+        out = np.full(nb, np.nan)
+        out[found] = el[first[found]] - 0.5 * step
+        return out
+
+    return SkylineProfile(az, column=column)
 
 
 def boundary_distances(
@@ -429,20 +596,30 @@ def boundary_distances(
     el = np.atleast_1d(np.asarray(el_rad, dtype=np.float64))
     az = np.atleast_1d(np.asarray(az_rad, dtype=np.float64))
     hd = np.atleast_1d(np.asarray(headings_rad, dtype=np.float64))
-    maps = _maps_from_input(mask_or_segmentation, camera, VisibilityMethod.DEFAULT, sky_settings)
+    maps = _maps_from_input(
+        mask_or_segmentation,
+        camera,
+        VisibilityMethod.DEFAULT,
+        sky_settings,
+        VisibilitySettings(foliage=False),
+    )
     out = np.full((hd.size, el.size), np.nan)
     if maps is None or not maps.valid or el.size == 0:
         return out
     sdf = _signed_distance(maps.sky)
-    for k, h in enumerate(hd):
-        pix, ok = sky_direction_to_pixel(camera, el, az, float(h), mount)
-        if maps.circle is not None:
-            c = maps.circle
-            with np.errstate(invalid="ignore"):
-                ok &= np.hypot(pix[:, 0] - c.cx_px, pix[:, 1] - c.cy_px) <= c.radius_px
-        if np.any(ok):
-            out[k, ok] = _bilinear(sdf, maps.to_work(pix[ok])) / maps.scale
-    return out
+    # the vehicle turns about the vertical: azimuth az at heading h is azimuth az - h at heading 0, so every
+    # candidate heading projects in one call
+    k_el = np.broadcast_to(el[None, :], (hd.size, el.size)).ravel()
+    k_az = (az[None, :] - hd[:, None]).ravel()
+    pix, ok = sky_direction_to_pixel(camera, k_el, k_az, 0.0, mount)
+    if maps.circle is not None:
+        c = maps.circle
+        with np.errstate(invalid="ignore"):
+            ok &= np.hypot(pix[:, 0] - c.cx_px, pix[:, 1] - c.cy_px) <= c.radius_px
+    flat = out.ravel()
+    if np.any(ok):
+        flat[ok] = _bilinear(sdf, maps.to_work(pix[ok])) / maps.scale
+    return flat.reshape(out.shape)
 
 
 def _sky_dirs_for_scale(el: FloatArray, az: FloatArray, heading_rad: float, mount: CameraMount) -> FloatArray:

@@ -26,15 +26,14 @@ def test_visibility_round_trips(cls: Visibility) -> None:
 
 
 def test_visibility_labels_are_the_architecture_names() -> None:
-    assert [v.label for v in Visibility] == ["los", "nlos", "unknown"]
-    # code 3 is kept for FOLIAGE: the three classes use 0..2
-    assert sorted(int(v) for v in Visibility) == [0, 1, 2]
+    assert [v.label for v in Visibility] == ["los", "nlos", "unknown", "foliage"]
+    assert sorted(int(v) for v in Visibility) == [0, 1, 2, 3]
     assert visibility.Visibility is Visibility  # the classifier stores the same codes
 
 
 def test_unknown_label_and_bad_codes_are_clear_errors() -> None:
     with pytest.raises(
-        ValueError, match=r"unknown visibility class 'blocked'; choose from los, nlos, unknown"
+        ValueError, match=r"unknown visibility class 'blocked'; choose from los, nlos, unknown, foliage"
     ):
         Visibility.from_label("blocked")
     with pytest.raises(ValueError, match=r"not a visibility code: \[7\]"):

@@ -120,7 +120,8 @@ def summary_text(result: VisibilityResult, out: str | Path) -> str:
         f"{result.method.value}, LiDAR {'on' if result.lidar else 'off'}) -> {out}",
         f"  epochs with an image {n_img}/{t.n_epochs}, with a heading {n_hdg}/{t.n_epochs}, classified by "
         f"the camera {n_cls}/{t.n_epochs}; reference WLS solved {int(result.reference_ok.sum())}/{t.n_epochs}",
-        f"  LOS {counts[Visibility.LOS]}, NLOS {counts[Visibility.NLOS]}, unknown {counts[Visibility.UNKNOWN]}",
+        f"  LOS {counts[Visibility.LOS]}, NLOS {counts[Visibility.NLOS]}, foliage {counts[Visibility.FOLIAGE]}, "
+        f"unknown {counts[Visibility.UNKNOWN]}",
     ]
     kinds, kc = np.unique(p.reason[p.reason != ""], return_counts=True)
     if kinds.size:

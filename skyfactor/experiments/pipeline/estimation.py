@@ -4,6 +4,8 @@ How each method uses the perception (:func:`skyfactor.estimation.nlos.corrected_
 corrects NLOS records, so they cannot disagree):
 
 - ``wls-ne``: records classified NLOS are excluded;
+- FOLIAGE records (every method that reads the camera: ``wls-ne``, ``wls-nc``, ``fg-nc``, ``window``): used as
+  LOS with the inflated variance of :func:`skyfactor.factors.noise.foliage_variance_m2`;
 - ``wls-nc``: NLOS records with a reflection delay are corrected, ``P - delay``; NLOS without a reflector are
   kept as they are (:attr:`~skyfactor.estimation.nlos.UncorrectedNlos.KEEP`) or excluded (``EXCLUDE``),
   ``PipelineSettings.nc_uncorrected``;
@@ -29,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import ConfigError
-from ...estimation.nlos import NlosCorrection, UncorrectedNlos, corrected_nlos
+from ...estimation.nlos import NlosCorrection, UncorrectedNlos, corrected_nlos, foliage_extra_variance_m2
 from ...estimation.solution import EpochStatus, Estimator, Solution
 from ...estimation.wls import WlsSettings, solve_wls
 from ...gnss.epoch import MeasurementTable
@@ -260,21 +262,28 @@ def _solve_snapshot(
         why = f"needs a LiDAR: {perception.lidar_reason}"
         return not_applicable_solution(table, method, ws.systems, why), why
 
-    def wls(exclude: BoolArray | None = None, pr_offset_m: FloatArray | None = None) -> Solution:
+    def wls(
+        exclude: BoolArray | None = None,
+        pr_offset_m: FloatArray | None = None,
+        foliage: FloatArray | None = None,
+    ) -> Solution:
+        extra = foliage if foliage is not None and np.any(foliage > 0.0) else None  # FOLIAGE inflation only
         return solve_wls(
             table, nav.iono_gps, ws, iono_bds=nav.iono_bds, exclude=exclude, pr_offset_m=pr_offset_m,
-            estimator=method,
+            estimator=method, var_extra_m2=extra,
         )  # fmt: skip
 
     try:
         if method is Estimator.WLS:
             return (reference if reference is not None else wls()), ""
         if method is Estimator.WLS_NE:
-            return wls(exclude=perception.cls == Visibility.NLOS), ""
+            var_ref = reference.var_m2 if reference is not None else np.full(perception.cls.shape, np.nan)
+            fol = foliage_extra_variance_m2(perception.cls, perception.confidence, var_ref)
+            return wls(exclude=perception.cls == Visibility.NLOS, foliage=fol), ""
         if method is Estimator.WLS_NC:
             corr = nlos_correction(method, perception, settings, reference)
             excl = corr.exclude if settings.nc_uncorrected is UncorrectedNlos.EXCLUDE else None
-            return wls(exclude=excl, pr_offset_m=corr.pr_offset_m), ""
+            return wls(exclude=excl, pr_offset_m=corr.pr_offset_m, foliage=corr.foliage_extra_m2), ""
         if method is Estimator.FG:
             return _graph(table, nav, ws, RobustKernel.NONE, method), ""
         if method is Estimator.FG_HUBER:

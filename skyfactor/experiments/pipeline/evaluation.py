@@ -28,9 +28,11 @@ def _eval_epochs(has_truth: BoolArray) -> BoolArray:
 
 def predicted_classes(perception: Perception) -> IntArray:
     """(M,) the camera's call as :func:`~skyfactor.experiments.results.metrics.visibility_metrics` scores it:
-    1 NLOS, 0 LOS, -1 undecided (every record -1 when the camera classified no epoch)."""
+    1 NLOS, 0 LOS (FOLIAGE too: a direct, attenuated signal), -1 undecided (every record -1 when the camera
+    classified no epoch)."""
     cls = perception.cls
-    pred = np.where(cls == Visibility.NLOS, 1, np.where(cls == Visibility.LOS, 0, -1)).astype(np.int64)
+    direct = (cls == Visibility.LOS) | (cls == Visibility.FOLIAGE)
+    pred = np.where(cls == Visibility.NLOS, 1, np.where(direct, 0, -1)).astype(np.int64)
     if not perception.camera:
         pred[:] = -1
     return pred

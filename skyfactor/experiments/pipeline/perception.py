@@ -231,7 +231,7 @@ def _classify(
     call = classify_satellites(
         fr.image, model, geo.el_rad[rec], geo.az_rad[rec], heading_rad, mount=cam.mount,
         method=settings.visibility_method, sky_settings=sky_settings, skyline=skyline,
-        settings=VisibilitySettings(sigma_heading_rad=sigma_rad),
+        settings=VisibilitySettings(sigma_heading_rad=sigma_rad, foliage=settings.foliage),
     )  # fmt: skip
     out.cls[rec] = call.cls
     out.conf[rec] = call.confidence

@@ -114,6 +114,8 @@ class PipelineSettings:
     systems, exactly what ``skyfactor spp --systems ...`` uses)."""
     visibility_method: VisibilityMethod = VisibilityMethod.DEFAULT
     """Classification rule of :func:`skyfactor.perception.visibility.classify_satellites`."""
+    foliage: bool = True
+    """The camera calls FOLIAGE (through a canopy, used as LOS with inflated noise); False: NLOS, as before."""
     nc_uncorrected: UncorrectedNlos = UncorrectedNlos.KEEP
     """``wls-nc`` with an NLOS satellite without a reflector: kept uncorrected or excluded."""
     align_heading: bool = True
@@ -177,6 +179,7 @@ class PipelineSettings:
         return {
             "methods": [m.value for m in self.methods],
             "visibility_method": self.visibility_method.value,
+            "foliage": self.foliage,
             "nc_uncorrected": self.nc_uncorrected.value,
             "uncorrected_nlos_sigma_m": self.uncorrected_nlos_sigma_m,
             "fg_nc_kernel": self.fg_nc_kernel.value,

@@ -21,9 +21,19 @@ if TYPE_CHECKING:
 
 __all__ = ["CLASS_COLOURS", "plot_error_timeline", "plot_sky_image", "plot_skyplot", "write_plots"]
 
-CLASS_COLOURS = {Visibility.LOS: "#2ca02c", Visibility.NLOS: "#d62728", Visibility.UNKNOWN: "#7f7f7f"}
-"""Visibility class -> colour: LOS green, NLOS red, unknown grey."""
-_CLASS_NAMES = {Visibility.LOS: "LOS", Visibility.NLOS: "NLOS", Visibility.UNKNOWN: "unknown"}
+CLASS_COLOURS = {
+    Visibility.LOS: "#2ca02c",
+    Visibility.NLOS: "#d62728",
+    Visibility.UNKNOWN: "#7f7f7f",
+    Visibility.FOLIAGE: "#ff7f0e",
+}
+"""Visibility class -> colour: LOS green, NLOS red, unknown grey, foliage orange."""
+_CLASS_NAMES = {
+    Visibility.LOS: "LOS",
+    Visibility.NLOS: "NLOS",
+    Visibility.UNKNOWN: "unknown",
+    Visibility.FOLIAGE: "foliage",
+}
 
 
 def _plt() -> Any:
