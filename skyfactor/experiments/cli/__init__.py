@@ -51,6 +51,7 @@ COMMANDS: dict[str, str] = {
     "report": "comparison tables across result folders",
     "sky-mask": "sky masks (PNG, 255 = sky) from fish-eye images",
     "visibility": "LOS/NLOS class and confidence per satellite and epoch",
+    "bag2rinex": "RINEX 3.04 observations from the u-blox raw measurements (RxmRAWX) of a ROS bag",
     "sweep": "recordings x methods x settings on a process pool or Dask, one report",
 }
 """Sub-command name -> one-line help."""
@@ -63,6 +64,7 @@ COMMAND_MODULES: dict[str, str] = {
     "report": "skyfactor.experiments.cli.report",
     "sky-mask": "skyfactor.experiments.cli.sky_mask",
     "visibility": "skyfactor.experiments.cli.visibility",
+    "bag2rinex": "skyfactor.experiments.cli.bag2rinex",
     "sweep": "skyfactor.experiments.cli.sweep",
 }
 """Sub-command name -> the module holding its ``add_arguments`` and ``run``."""
