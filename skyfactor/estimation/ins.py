@@ -85,6 +85,8 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 SECONDS_PER_WEEK = 604800.0
+_CLOCK_SYMBOLS = ("g", "c", "e", "r", "j", "s", "i")
+"""The symbols of :func:`skyfactor.factors.pseudorange.clock_key`."""
 OMEGA_EARTH_RADPS = 7.2921151467e-5
 """WGS-84 earth rotation rate [rad/s]."""
 
@@ -231,12 +233,14 @@ class InsSettings:
     """Sigma of the starting heading [rad] (at least the AHRS sigma)."""
     prior_velocity_sigma_mps: float = 1.0
     """Sigma of the starting velocity (0.05 m/s when still) [m/s]."""
-    prior_clock_sigma_m: float = 1e5
+    prior_clock_sigma_m: float = 1e4
     """Sigma of a clock bias that starts free [m]."""
     prior_drift_sigma_mps: float = 1e3
     """Sigma of the first clock drift [m/s]."""
     relinearize_threshold: float = 0.05
-    """iSAM2 relinearises a variable when its update exceeds this."""
+    """iSAM2 relinearisation threshold scale: a pose relinearises beyond 0.2x this in rotation [rad] or 10x in
+    translation [m], a velocity beyond 2x [m/s], a bias beyond 0.4x [m/s^2] / 0.02x [rad/s]; clocks enter
+    linearly and never relinearise."""
 
     def __post_init__(self) -> None:
         for name in ("lag_s", "doppler_sigma_mps", "q_clock_m2ps", "q_drift_m2ps3", "clock_jump_m",
@@ -723,10 +727,20 @@ def _make_smoother(settings: InsSettings) -> Any:
     import gtsam
 
     params = gtsam.ISAM2Params()
-    params.setRelinearizeThreshold(settings.relinearize_threshold)
+    # Per-variable-type thresholds: the GNSS factors are nearly linear in position (ranges of 2e7 m), the IMU
+    # factor is not in rotation; relinearising every state for centimetres would cost most of the time.
+    th = settings.relinearize_threshold
+    thresholds = gtsam.ISAM2ThresholdMap()
+    thresholds.insert(("x", np.array([th * 0.2] * 3 + [th * 100.0] * 3)))  # rad, m
+    thresholds.insert(("v", np.full(3, th * 10.0)))  # m/s
+    thresholds.insert(("b", np.array([th * 0.4] * 3 + [th * 0.02] * 3)))  # m/s^2, rad/s
+    thresholds.insert(("d", np.array([th * 1e6])))  # m/s: linear everywhere
+    for sym in _CLOCK_SYMBOLS:
+        thresholds.insert((sym, np.array([th * 1e6])))  # m: linear everywhere
+    params.setRelinearizeThreshold(thresholds)
     params.relinearizeSkip = 1
     params.findUnusedFactorSlots = True
-    params.setFactorization("QR")
+    params.setFactorization("QR")  # the bias random walks make Cholesky report indeterminate systems
     return gtsam.IncrementalFixedLagSmoother(settings.lag_s, params)
 
 
