@@ -44,7 +44,9 @@ def run(args: argparse.Namespace) -> int:
 
     bag = Path(args.bag)
     if not bag.exists():
-        raise InputFileError(bag, "no such bag; check the path")
+        raise InputFileError(
+            bag, "no such file or folder (the bag: a ROS1 .bag file or a ROS2 bag folder); check the path"
+        )
     out = check_output_file(args.out, "--out")
     inputs = sorted(f for f in bag.rglob("*") if f.is_file()) if bag.is_dir() else [bag]
     refuse_clobbering([("--out", out)], inputs)

@@ -183,7 +183,9 @@ def _open(bag: Path) -> Any:
     from rosbags.highlevel import AnyReader
 
     if not bag.exists():
-        raise InputFileError(bag, "no such bag (the GNSS source); check the path")
+        raise InputFileError(
+            bag, "no such file or folder (the bag with the GNSS measurements); check the path"
+        )
     reader = AnyReader([bag], default_typestore=ublox_typestore(ros2=True))
     try:
         reader.open()
@@ -771,7 +773,9 @@ def _assemble(
     # a phase the receiver did not give (0, CP_VALID clear: e.g. before lock) is just missing, not reported
     no_cp = "not valid (trkStat CP_VALID not set)"
     drop(np.flatnonzero(use & ~cp_flag & (cp != 0.0)), "carrier phase", no_cp, sat_txt, sig_txt)
-    drop(np.flatnonzero(use & cp_flag & ~cp_ok), "carrier phase", "not valid (cpStdev 0x0F)", sat_txt, sig_txt)
+    drop(
+        np.flatnonzero(use & cp_flag & ~cp_ok), "carrier phase", "not valid (cpStdev 0x0F)", sat_txt, sig_txt
+    )
     cp_ok &= cp != 0.0
     for arr, ok, letter, what in ((pr, pr_ok, "C", "pseudorange"), (cp, cp_ok, "L", "carrier phase")):
         wrong, limits = impossible_values(letter, np.where(ok, arr, np.nan), ~ok)

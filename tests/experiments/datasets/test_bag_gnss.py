@@ -263,7 +263,9 @@ def test_a_truncated_bag_gives_every_complete_message_and_says_where_it_ends(tmp
 
 def test_bad_bags_raise_errors_naming_the_topic(tmp_path: Path) -> None:
     src = small_obs()
-    with pytest.raises(InputFileError, match=r"nope\.bag: no such bag"):
+    with pytest.raises(
+        InputFileError, match=r"nope\.bag: no such file or folder \(the bag with the GNSS measurements\)"
+    ):
         read_rawx(tmp_path / "nope.bag")
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"not a bag at all")
