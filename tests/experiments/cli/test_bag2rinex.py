@@ -57,8 +57,8 @@ def test_bad_input_is_one_line_and_exit_1(
     assert main(["bag2rinex", str(tmp_path / "none.bag"), "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     where = "(the bag: a ROS1 .bag file or a ROS2 bag folder)"
-    assert err == [f"skyfactor bag2rinex: error: {tmp_path / 'none.bag'}: no such file or folder {where}; check the path"]
-    ]
+    gone = tmp_path / "none.bag"
+    assert err == [f"skyfactor bag2rinex: error: {gone}: no such file or folder {where}; check the path"]
     assert main(["bag2rinex", str(bag), "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
