@@ -156,6 +156,12 @@ class ImuConfig:
     heading_noise_deg: float | None = None
     """Noise of the AHRS heading [deg] (``[imu] heading_noise_deg``; None: not given). The pipeline's heading
     sigma starts from it."""
+    gravity_mps2: float | None = None
+    """Local gravity [m/s^2] (``[imu] gravity_mps2``; None: the GNSS/INS window takes the WGS-84 normal gravity)."""
+    gyro_noise_dps_rthz: float | None = None
+    """Gyro white-noise density [deg/s/sqrt(Hz)] (``[imu] gyro_noise_dps_rthz``; None: the INS default)."""
+    accel_noise_mps2_rthz: float | None = None
+    """Accelerometer white-noise density [m/s^2/sqrt(Hz)] (``[imu] accel_noise_mps2_rthz``; None: the default)."""
 
 
 @dataclass(frozen=True)
@@ -186,6 +192,9 @@ class DatasetConfig:
     """Heading convention."""
     antenna_body_m: tuple[float, float, float] | None = None
     """GNSS antenna in the body frame [m] (``[extrinsics] gnss_antenna_m``); None: at the LiDAR origin."""
+    imu_body_m: tuple[float, float, float] | None = None
+    """IMU in the body frame [m] (``[extrinsics] imu_m``); None: not given (the GNSS/INS window then puts the
+    IMU at the antenna)."""
     meta: dict[str, Any] = field(default_factory=dict)
     """Free metadata of ``[dataset]`` (``simulated``, ``seed``, ``scene``)."""
     gnss: GnssConfig = GnssConfig()
@@ -239,8 +248,12 @@ class DatasetConfig:
                 "forward_axis": self.imu.forward_axis,
                 "heading_offset_deg": self.imu.heading_offset_deg,
                 "heading_noise_deg": self.imu.heading_noise_deg,
+                "gravity_mps2": self.imu.gravity_mps2,
+                "gyro_noise_dps_rthz": self.imu.gyro_noise_dps_rthz,
+                "accel_noise_mps2_rthz": self.imu.accel_noise_mps2_rthz,
             }
             out["antenna_body_m"] = None if self.antenna_body_m is None else list(self.antenna_body_m)
+            out["imu_body_m"] = None if self.imu_body_m is None else list(self.imu_body_m)
         if self.camera is not None:
             out["camera"] = {
                 "model": repr(self.camera.model),

@@ -51,6 +51,9 @@ writes a complete one beside each recording (:mod:`skyfactor.experiments.simulat
     heading_noise_deg = 0.5           # AHRS heading noise (the pipeline's heading sigma starts from it)
     forward_axis = "y"                # body axis pointing forward: "y" (skyfactor: x right, y forward), "x" (REP-103)
     heading_offset_deg = 0.0          # added to the heading read from the orientation
+    gravity_mps2 = 9.7876             # GNSS/INS: local gravity (default WGS-84 normal gravity at the first fix)
+    gyro_noise_dps_rthz = 0.03        # GNSS/INS: gyro / accelerometer white-noise densities (default: MTi-10 class)
+    accel_noise_mps2_rthz = 0.0008
 
     [extrinsics]                      # body frame x right, y forward, z up [m]
     gnss_antenna_m = [0.0, 0.0, 1.9]  # the antenna (origin of the NLOS reflection geometry)
@@ -111,7 +114,10 @@ _KEYS: dict[str, set[str]] = {
         "tilt_right_deg", "rate_hz", "sky_model", *_CAMERA_FIELDS,
     },
     "lidar": {"model", "rate_hz", "max_range_m", "frame", "T_body_lidar"},
-    "imu": {"rate_hz", "orientation", "heading_noise_deg", "forward_axis", "heading_offset_deg"},
+    "imu": {
+        "rate_hz", "orientation", "heading_noise_deg", "forward_axis", "heading_offset_deg", "gravity_mps2",
+        "gyro_noise_dps_rthz", "accel_noise_mps2_rthz",
+    },
     "gnss": {"source", "bag", "topic"},
     "extrinsics": {"gnss_antenna_m", "camera_m", "camera_rotation_deg", "lidar_m", "lidar_yaw_deg", "imu_m"},
 }  # fmt: skip
@@ -185,9 +191,9 @@ def load_dataset(path: str | Path) -> DatasetConfig:
     ext = doc.table("extrinsics") or {}
     lever = {"minimum": -MAX_LEVER_ARM_M, "maximum": MAX_LEVER_ARM_M}
     ant = doc.floats("extrinsics", ext, "gnss_antenna_m", 3, **lever) if "gnss_antenna_m" in ext else None
-    for key in ("camera_m", "imu_m"):  # informational, but a NaN or a typo there must not pass unseen
-        if key in ext:
-            doc.floats("extrinsics", ext, key, 3, **lever)
+    if "camera_m" in ext:  # informational, but a NaN or a typo there must not pass unseen
+        doc.floats("extrinsics", ext, "camera_m", 3, **lever)
+    imu_m = doc.floats("extrinsics", ext, "imu_m", 3, **lever) if "imu_m" in ext else None
     return DatasetConfig(
         name=name,
         source=p,
@@ -201,6 +207,7 @@ def load_dataset(path: str | Path) -> DatasetConfig:
         lidar=_lidar_config(doc, ext),
         imu=_imu_config(doc),
         antenna_body_m=None if ant is None else (ant[0], ant[1], ant[2]),
+        imu_body_m=None if imu_m is None else (imu_m[0], imu_m[1], imu_m[2]),
         meta={k: ds[k] for k in ("simulated", "seed", "scene", "description") if k in ds},
         gnss=gnss,
     )
@@ -476,4 +483,9 @@ def _imu_config(doc: TomlDoc) -> ImuConfig:
     noise = doc.float_("imu", t, "heading_noise_deg", None, 0.0, 180.0) if "heading_noise_deg" in t else None
     if "orientation" in t:
         doc.str_("imu", t, "orientation")
-    return ImuConfig(axis, doc.float_("imu", t, "heading_offset_deg", 0.0, -360.0, 360.0), noise)
+    opt = {
+        key: doc.float_("imu", t, key, None, lo, hi) if key in t else None
+        for key, lo, hi in (("gravity_mps2", 9.7, 9.9), ("gyro_noise_dps_rthz", 1e-6, 10.0),
+                            ("accel_noise_mps2_rthz", 1e-7, 10.0))
+    }  # fmt: skip
+    return ImuConfig(axis, doc.float_("imu", t, "heading_offset_deg", 0.0, -360.0, 360.0), noise, **opt)
