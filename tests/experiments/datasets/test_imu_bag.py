@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from skyfactor.errors import InputFileError
 from skyfactor.experiments.datasets import load_dataset
 from skyfactor.experiments.datasets.imu import read_imu
 from skyfactor.experiments.datasets.time_match import ros_stamp_to_gps_s
@@ -120,3 +121,16 @@ def test_gaps_are_reported(minimal_dataset: MakeDataset) -> None:
     write_imu_bag(p.parent / "imu.bag", s)
     got = read_imu(load_dataset(p))
     assert any("1 gap(s) longer than 0.05 s, the longest 0.410 s" in n for n in got.notes), got.notes
+
+
+def test_dataset_imu_keys_for_the_ins(minimal_dataset: MakeDataset) -> None:
+    p = minimal_dataset(
+        "[imu]\ngravity_mps2 = 9.7876\ngyro_noise_dps_rthz = 0.03\naccel_noise_mps2_rthz = 0.0008\n"
+        "[extrinsics]\ngnss_antenna_m = [0.0, 0.0, 1.9]\nimu_m = [0.1, 0.2, 1.0]\n"
+    )
+    cfg = load_dataset(p)
+    assert cfg.imu.gravity_mps2 == 9.7876 and cfg.imu.gyro_noise_dps_rthz == 0.03
+    assert cfg.imu.accel_noise_mps2_rthz == 0.0008 and cfg.imu_body_m == (0.1, 0.2, 1.0)
+    bad = minimal_dataset("[imu]\ngravity_mps2 = 98.1\n")
+    with pytest.raises(InputFileError, match=r"dataset.toml:5: \[imu\] gravity_mps2"):
+        load_dataset(bad)
