@@ -1,4 +1,5 @@
-"""``skyfactor simulate SCENE --out DIR [--epochs N] [--seed S]``: write a synthetic recording."""
+"""``skyfactor simulate SCENE --out DIR [--epochs N] [--seed S] [--error-budget]``: write a synthetic
+recording."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from pathlib import Path
 
 from .args import MAX_EPOCHS, MAX_SEED, int_in
 
-__all__ = ["RECORDING_PATTERNS", "add_arguments", "run"]
+__all__ = ["RECORDING_PATTERNS", "add_arguments", "format_error_budget", "run"]
 
 RECORDING_PATTERNS = ("*.rnx", "*.toml", "*.bag", "truth/*.csv", "sensors/*")
 """``fnmatch`` patterns of what the simulator writes into a recording folder."""
@@ -32,6 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"random seed, 0..{MAX_SEED} (same seed, same files)",
     )
     parser.add_argument("--no-sensors", action="store_true", help="GNSS and truth only, no ROS bag")
+    parser.add_argument(
+        "--error-budget",
+        action="store_true",
+        help="also print the RMS of each per-signal error term (iono and tropo residuals, ephemeris, "
+        "multipath, diffraction, noise, NLOS excess) for all, LOS and NLOS signals",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,4 +68,18 @@ def run(args: argparse.Namespace) -> int:
         f"received {s['received_mean']:.2f}/epoch, LOS {s['los_mean']:.2f}, NLOS {s['nlos_mean']:.2f} "
         f"({100 * s['nlos_fraction']:.1f}% of received), LOS per epoch {s['min_los']:.0f}-{s['max_los']:.0f}"
     )
+    if args.error_budget:
+        print(format_error_budget(res.budget))
     return 0
+
+
+def format_error_budget(budget: dict[str, dict[str, float]]) -> str:
+    """The ``--error-budget`` table: one row per signal class, the RMS [m] of each term."""
+    from ..simulation.gnss_sim import BUDGET_TERMS
+
+    names = (*BUDGET_TERMS, "nlos_excess_m", "iono_resid_fraction")
+    lines = ["error budget, RMS over received signals [m]:", "  class  signals  " + "  ".join(names)]
+    for label, row in budget.items():
+        vals = "  ".join(f"{row[n]:{len(n)}.2f}" for n in names)
+        lines.append(f"  {label:5s}  {int(row['count']):7d}  {vals}")
+    return "\n".join(lines)

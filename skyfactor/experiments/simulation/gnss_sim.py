@@ -71,6 +71,8 @@ class GnssRecording:
     """(M,) pseudorange without noise and multipath [m] (for tests)."""
     rate_clean_mps: FloatArray
     """(M,) noise-free pseudorange rate [m/s] (for tests)."""
+    iono_m: FloatArray
+    """(M,) true ionospheric delay [m]."""
     iono_resid_m: FloatArray
     """(M,) true ionosphere minus the receiver's broadcast Klobuchar [m]."""
     tropo_resid_m: FloatArray
@@ -199,6 +201,7 @@ def simulate_gnss(
             "doppler_hz": np.where(rec, dop, nan),
             "pr_clean_m": pr_clean,
             "rate_clean_mps": rate_clean,
+            "iono_m": sig.iono_m,
             "iono_resid_m": sig.iono_resid_m,
             "tropo_resid_m": sig.tropo_resid_m,
             "eph_m": sig.eph_m,
@@ -233,6 +236,7 @@ def simulate_gnss(
         doppler_hz=f64("doppler_hz"),
         pr_clean_m=f64("pr_clean_m"),
         rate_clean_mps=f64("rate_clean_mps"),
+        iono_m=f64("iono_m"),
         iono_resid_m=f64("iono_resid_m"),
         tropo_resid_m=f64("tropo_resid_m"),
         eph_m=f64("eph_m"),
@@ -244,7 +248,8 @@ def simulate_gnss(
 
 def error_budget(rec: GnssRecording) -> dict[str, dict[str, float]]:
     """RMS [m] of each :data:`BUDGET_TERMS` term over the received signals, all and by class (``los``,
-    ``nlos``), plus the true NLOS excess path; ``count`` the signals."""
+    ``nlos``), plus the true NLOS excess path; ``count`` the signals, ``iono_resid_fraction`` the RMS of the
+    ionospheric residual over the RMS of the true delay."""
     out: dict[str, dict[str, float]] = {}
     for label, m in (
         ("all", rec.received),
@@ -255,6 +260,10 @@ def error_budget(rec: GnssRecording) -> dict[str, dict[str, float]]:
         for name in (*BUDGET_TERMS, "nlos_excess_m"):
             v = np.asarray(getattr(rec, name))[m]
             row[name] = float(np.sqrt(np.mean(v * v))) if v.size else math.nan
+        iono = rec.iono_m[m]
+        row["iono_resid_fraction"] = (
+            row["iono_resid_m"] / float(np.sqrt(np.mean(iono**2))) if iono.size else math.nan
+        )
         out[label] = row
     return out
 

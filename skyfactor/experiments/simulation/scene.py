@@ -264,6 +264,13 @@ class ErrorBudget:
     """Periods of the varying part (ephemeris updates every 1-2 h, orbit-period patterns) [h]."""
     multipath: bool = True
     """Code multipath on LOS signals (``[gnss] multipath_los_m``: elevation and C/N0 dependent)."""
+    facade_multipath: bool = True
+    """A LOS signal with a valid facade reflection beside it is tracked as the composite: code error of an
+    early-late DLL (:func:`.signals.code_multipath_error_m`), several metres in a street canyon, none in open
+    sky."""
+    correlator_spacing_chips: float = 0.2
+    """Early-late spacing of the receiver's code DLL [chips] (0.1 narrow correlator, 1 standard; mass-market
+    receivers 0.1-0.5)."""
     nlos_tracking: bool = True
     """Code tracking error on NLOS signals (``[gnss] multipath_nlos_m``, C/N0 dependent)."""
     diffraction: bool = True
@@ -631,6 +638,7 @@ def _check_errors(src: str, e: ErrorBudget) -> None:
         "sisre_bds_igso_m",
         "sisre_bds_geo_m",
         "diffraction_max_loss_db",
+        "correlator_spacing_chips",
         "camera_focal_error",
         "camera_principal_point_error_px",
         "camera_rotation_error_deg",

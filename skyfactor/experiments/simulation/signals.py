@@ -57,6 +57,7 @@ __all__ = [
     "SignalClass",
     "SignalModel",
     "carrier_hz",
+    "code_multipath_error_m",
     "double_reflections",
     "specular_reflections",
 ]
@@ -77,6 +78,36 @@ def carrier_hz(sats: npt.NDArray[np.str_]) -> FloatArray:
     """Carrier frequency of the simulated signal of each satellite (L1/E1, BeiDou B1I) [Hz]."""
     sys = np.asarray(sats).astype("<U1")
     return np.where(sys == "C", FREQ_B1I_HZ, FREQ_L1_HZ)
+
+
+CHIP_CA_M = C_MPS / 1.023e6
+"""Chip length of GPS C/A and Galileo E1 [m]."""
+CHIP_B1I_M = C_MPS / 2.046e6
+"""Chip length of BeiDou B1I [m]."""
+
+
+def code_multipath_error_m(
+    alpha: npt.ArrayLike,
+    delay_m: npt.ArrayLike,
+    lam_m: npt.ArrayLike,
+    chip_m: npt.ArrayLike,
+    spacing_chips: float,
+) -> FloatArray:
+    """Code tracking error of a direct signal plus one reflection of relative amplitude ``alpha`` and excess
+    path ``delay_m`` for an early-late DLL of spacing ``d`` chips (Van Dierendonck et al. 1992; the envelope of
+    Braasch 1996, in Parkinson and Spilker, GPS: Theory and Applications I, ch. 14)::
+
+        e = alpha cos(theta) / (1 + alpha cos(theta)) * min(delay, d T_c / 2),   theta = 2 pi delay / lambda
+
+    for ``delay < T_c (1 + d / 2)``, 0 beyond; ``theta`` the carrier phase of the reflection relative to the
+    direct signal, which turns quickly while the car moves and stays while it stands.
+    """
+    a = np.asarray(alpha, dtype=np.float64)
+    dly = np.asarray(delay_m, dtype=np.float64)
+    chip = np.asarray(chip_m, dtype=np.float64)
+    c = a * np.cos(2 * math.pi * dly / np.asarray(lam_m, dtype=np.float64))
+    env = np.minimum(dly, spacing_chips * chip / 2.0)
+    return np.asarray(np.where(dly < chip * (1.0 + spacing_chips / 2.0), c / (1.0 + c) * env, 0.0))
 
 
 class SignalClass(enum.IntEnum):
@@ -133,6 +164,9 @@ class EpochSignals:
     """(S,) extra length of the diffracted path [m] (0 unless diffracted)."""
     edge_loss_db: FloatArray
     """(S,) knife-edge loss of a diffracted path or of a LOS ray grazing an edge [dB]."""
+    los_multipath_m: FloatArray
+    """(S,) code tracking error of a LOS signal from a facade reflection received beside it [m] (0 for NLOS,
+    blocked, or without a valid reflection; :func:`code_multipath_error_m`)."""
 
 
 @dataclass
@@ -184,7 +218,7 @@ class SignalModel:
         """(S_all, F) power loss of a reflection of each satellite's signal off each facade [dB]: the material's
         mean loss plus a fixed random part (roughness, incidence); the receiver tracks the strongest path."""
         off = ErrorBudget(
-            iono=False, tropo=False, ephemeris=False, multipath=False, nlos_tracking=False,
+            iono=False, tropo=False, ephemeris=False, multipath=False, nlos_tracking=False, facade_multipath=False,
             diffraction=False, calibration=False,
         )  # fmt: skip
         self.errors = off if errors is None else errors
@@ -313,6 +347,30 @@ class SignalModel:
         if np.any(los):
             soft = self.world.cast(p, u[los], None, "soft")
             foliage[los] = np.isfinite(soft.t_m)
+        # ---- facade reflections beside a LOS signal: code multipath of the composite (see los_multipath_m)
+        los_mp = np.zeros(n)
+        if self.errors.facade_multipath and fac.count and np.any(los):
+            li = np.flatnonzero(los)
+            gsat = np.array([self.sat_index[str(x)] for x in sats[li]], dtype=np.int64)
+            ref = specular_reflections(
+                self.world,
+                p,
+                u[li],
+                t_rel_s,
+                self.settings.max_reflection_distance_m,
+                self.pair_loss_db[gsat],
+                self.settings.path_loss_db_per_m,
+            )
+            got = ref.facade >= 0
+            if np.any(got):
+                k = li[got]
+                los_mp[k] = code_multipath_error_m(
+                    10.0 ** (-ref.loss_db[got] / 20.0),
+                    ref.extra_m[got],
+                    C_MPS / carrier_hz(sats[k]),
+                    np.where(sats[k].astype("<U1") == "C", CHIP_B1I_M, CHIP_CA_M),
+                    self.errors.correlator_spacing_chips,
+                )
         # ---- knife-edge diffraction at roof edges
         diffracted = np.zeros(n, dtype=bool)
         diff_m = np.zeros(n)
@@ -412,6 +470,7 @@ class SignalModel:
             diffracted=diffracted,
             diffraction_m=diff_m,
             edge_loss_db=edge_loss,
+            los_multipath_m=los_mp,
         )
 
     def _edge(
@@ -717,6 +776,8 @@ class ReceiverErrors:
         mp = np.zeros(idx.shape[0])
         if self.errors.multipath:
             mp = np.where(~nlos, s.multipath_los_m * g_el * h_los * self.mp[idx], 0.0)
+        if self.errors.facade_multipath:
+            mp = mp + sig.los_multipath_m
         if self.errors.nlos_tracking:
             mp = mp + np.where(nlos, s.multipath_nlos_m * h_nlos * self.mp_nlos[idx], 0.0)
         noise = sigma * self.rng.standard_normal(idx.shape[0])

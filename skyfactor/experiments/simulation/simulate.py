@@ -7,6 +7,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .gnss_sim import error_budget
 from .recording import write_recording
 from .scene import Scene
 from .simulator import Simulator
@@ -31,6 +32,9 @@ class SimulationResult:
     """Wall time per stage [s]."""
     size_bytes: int = 0
     """Total size of the recording [bytes]."""
+    budget: dict[str, dict[str, float]] = field(default_factory=dict)
+    """RMS of each per-signal error term over the received signals, all and by class
+    (:func:`.gnss_sim.error_budget`)."""
 
 
 def simulate(
@@ -50,5 +54,11 @@ def simulate(
     t3 = time.perf_counter()
     timing = {"setup": t1 - t0, "gnss": t2 - t1, **result.timing_s, "total": t3 - t0}
     return SimulationResult(
-        result.out_dir, result.files, result.epochs, result.stats, timing, result.size_bytes
+        result.out_dir,
+        result.files,
+        result.epochs,
+        result.stats,
+        timing,
+        result.size_bytes,
+        error_budget(rec),
     )
