@@ -65,6 +65,12 @@ def run_dataset(config: DatasetConfig, settings: PipelineSettings = PipelineSett
 
     if Estimator.WINDOW in settings.methods:  # the folder's config.json records what the window ran with
         settings = replace(settings, window=window_settings(settings, ws))
+    ins = None
+    if Estimator.INS in settings.methods:  # the bag's raw IMU, read once
+        from .ins import ins_input
+
+        ins = ins_input(config)
+        warnings += list(ins.imu.notes) + ([f"ins: {ins.imu.problem}"] if ins.imu.problem else [])
     results: dict[str, MethodResult] = {}
     est_time: dict[str, float] = {}
     bar = _method_bar(settings.methods, settings.progress and table.n_epochs >= 50)
@@ -72,7 +78,7 @@ def run_dataset(config: DatasetConfig, settings: PipelineSettings = PipelineSett
         if bar is not None:
             bar.set_postfix_str(method.value)
         t3 = time.perf_counter()
-        sol, why, note = solve_method(method, table, nav, ws, perception, reference, settings)
+        sol, why, note = solve_method(method, table, nav, ws, perception, reference, settings, ins)
         dt = time.perf_counter() - t3 + (t_ref if method is Estimator.WLS else 0.0)
         results[method.value] = MethodResult(method, sol, not why, why, dt, note)
         est_time[method.value] = dt

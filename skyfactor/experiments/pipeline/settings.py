@@ -40,6 +40,7 @@ RUN_METHODS: tuple[Estimator, ...] = (
     Estimator.FG_DCS,
     Estimator.WLS_FDE,
     Estimator.WINDOW,
+    Estimator.INS,
 )
 """The estimators ``skyfactor run --methods`` knows (ARCHITECTURE.md method names), in report order."""
 
