@@ -34,9 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from ..results.tables import comparison_tables
     from ..sweep.report import is_sweep_folder, write_sweep_report
 
-    require_inputs(
-        [(d, "a result folder of 'skyfactor run' or 'skyfactor sweep'") for d in args.dirs], folder=True
-    )
+    require_inputs([(d, "a result folder of 'skyfactor run'") for d in args.dirs], folder=True)
     sweeps = [d for d in args.dirs if is_sweep_folder(d)]
     plain = [d for d in args.dirs if not is_sweep_folder(d)]
     if args.out is not None:
