@@ -38,10 +38,10 @@ def test_parse_methods() -> None:
         parse_methods("wls,wlsx")
     # an estimator kind the pipeline does not run (a kernel only GraphSettings offers) is refused too
     with pytest.raises(
-        ConfigError, match=r"unknown method 'fg-cauchy'; choose from wls, .*, window \(or 'all'\)"
+        ConfigError, match=r"unknown method 'fg-cauchy'; choose from wls, .*, window, ins \(or 'all'\)"
     ):
         parse_methods("fg-cauchy")
-    with pytest.raises(ConfigError, match=r"methods must be among wls, .*, window, got fg-gm"):
+    with pytest.raises(ConfigError, match=r"methods must be among wls, .*, window, ins, got fg-gm"):
         PipelineSettings(methods=(Estimator.WLS, Estimator.FG_GM))
 
 
