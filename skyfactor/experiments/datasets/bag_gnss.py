@@ -86,6 +86,7 @@ __all__ = [
     "rawx_topics",
     "read_rawx",
     "read_rawx_obs",
+    "shortest_float64",
     "write_rawx_bag",
     "write_rawx_messages",
 ]
@@ -687,7 +688,7 @@ def _assemble(
     m_all = int(meas.shape[0])
     pr = meas["pr_mes"].astype(np.float64)
     cp = meas["cp_mes"].astype(np.float64)
-    do = meas["do_mes"].astype(np.float32).astype(str).astype(np.float64) if m_all else np.zeros(0)
+    do = shortest_float64(meas["do_mes"])
     gnss = meas["gnss_id"].astype(np.int64)
     sv = meas["sv_id"].astype(np.int64)
     sig = meas["sig_id"].astype(np.int64)
@@ -698,11 +699,11 @@ def _assemble(
     trk = meas["trk_stat"].astype(np.int64)
     dropped: list[DroppedMeasurement] = []
 
-    def drop(rows_: IntArray, what: str, reason: str, sats: Sequence[str], sigs: Sequence[str]) -> None:
+    def drop(rows_: IntArray, what: str, reason: str, sats: Any, sigs: Any) -> None:
         for r in rows_.tolist():
             i = int(msg_i[r])
             dropped.append(
-                DroppedMeasurement(int(pos[i]), int(week[i]), float(tow[i]), sats[r], sigs[r], what, reason)
+                DroppedMeasurement(int(pos[i]), int(week[i]), float(tow[i]), sats(r), sigs(r), what, reason)
             )
 
     # satellite ids and signal codes (few distinct pairs: looked up once each)
@@ -713,18 +714,23 @@ def _assemble(
         g, s = divmod(key, 256)
         sys_ = GNSS_ID_SYSTEM.get(g)
         sat_of.append(None if sys_ is None else sat_id(sys_, s))
-    sat_txt = [
-        sat_of[j] or f"gnssId {divmod(int(uk[j]), 256)[0]} svId {divmod(int(uk[j]), 256)[1]}"
-        for j in inv.tolist()
-    ]
     sig_key = gnss * 256 + sig
     uk2, inv2 = np.unique(sig_key, return_inverse=True)
+    inv, inv2 = inv.reshape(-1), inv2.reshape(-1)
     ba_of = [SIGNAL_CODES.get(divmod(key, 256)) for key in uk2.tolist()]
-    sig_txt = [ba_of[j] or f"sigId {divmod(int(uk2[j]), 256)[1]}" for j in inv2.tolist()]
-    has_sat = np.array([sat_of[j] is not None for j in inv.tolist()], dtype=bool)
-    has_sig = np.array([ba_of[j] is not None for j in inv2.tolist()], dtype=bool)
+
+    def sat_txt(r: int) -> str:
+        g, sv_r = divmod(int(uk[inv[r]]), 256)
+        return sat_of[inv[r]] or f"gnssId {g} svId {sv_r}"
+
+    def sig_txt(r: int) -> str:
+        return ba_of[inv2[r]] or f"sigId {divmod(int(uk2[inv2[r]]), 256)[1]}"
+
+    sat_u = np.array([x or "" for x in sat_of], dtype="<U3")
+    has_sat = (sat_u != "")[inv]
+    has_sig = np.array([x is not None for x in ba_of], dtype=bool)[inv2]
     in_epoch = keep_msg[msg_i] if m_all else np.zeros(0, bool)
-    system = np.array([(s or " ")[0] for s in (sat_of[j] for j in inv.tolist())], dtype="<U1")
+    system = sat_u.astype("<U1")[inv]
     selected = np.ones(m_all, dtype=bool) if keep_sys is None else np.isin(system, sorted(keep_sys))
     use = in_epoch & selected
     bad = use & ~has_sat
@@ -817,7 +823,7 @@ def _assemble(
     n_rec = int(uniq_rec.size)
     rec_sat_idx = (uniq_rec[order_rec] % len(uk)) if n_rec else np.zeros(0, np.int64)
     rec_epoch = (uniq_rec[order_rec] // len(uk)).astype(np.int32) if n_rec else np.zeros(0, np.int32)
-    sat_arr = np.array([sat_of[int(j)] for j in rec_sat_idx.tolist()], dtype="<U3")
+    sat_arr = sat_u[rec_sat_idx]
     obs: dict[str, FloatArray] = {}
     lli_d: dict[str, npt.NDArray[np.int8]] = {}
     obs_types: dict[str, list[str]] = {}
@@ -940,6 +946,33 @@ def _assemble(
         unreadable=tuple(unreadable),
     )
     return RawxRead(data, path, topic, RAWX_TYPE, n_dec + len(undecodable), tuple(dropped), resets)
+
+
+def shortest_float64(x32: npt.ArrayLike) -> FloatArray:
+    """float32 values as the float64 of their shortest decimal that reads back as the same float32.
+
+    ``1234.567`` stored as float32 is 1234.5670166015625; this gives float64 ``1234.567`` (as ``repr`` of a
+    numpy float32 would), vectorised: per value the fewest decimals d with ``float32(rint(x 10^d) / 10^d) == x``
+    (``n / 10^d`` is the float nearest the decimal: both are exact in float64 and IEEE division rounds once).
+    """
+    a = np.asarray(x32, dtype=np.float32).reshape(-1)
+    x = a.astype(np.float64)
+    out = np.full(x.shape, np.nan)
+    todo = np.isfinite(x)
+    out[~todo] = x[~todo]
+    for d in range(0, 13):
+        if not todo.any():
+            break
+        scale = 10.0**d
+        n = np.rint(x[todo] * scale)
+        cand = n / scale
+        ok = (cand.astype(np.float32) == a[todo]) & (np.abs(n) < 2.0**53)
+        idx = np.flatnonzero(todo)[ok]
+        out[idx] = cand[ok]
+        todo[idx] = False
+    if todo.any():  # tiny magnitudes: the decimal text
+        out[todo] = a[todo].astype(str).astype(np.float64)
+    return out
 
 
 def read_rawx_obs(
