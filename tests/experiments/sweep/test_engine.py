@@ -69,15 +69,18 @@ def test_the_pool_sweep_writes_every_cell_and_the_report(pool_sweep: tuple[Path,
     assert not list(out.rglob(".partial-*"))
 
 
-def test_a_rerun_skips_every_finished_cell(pool_sweep: tuple[Path, Path]) -> None:
+def test_a_rerun_skips_every_finished_cell(
+    pool_sweep: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
     sweep, out = pool_sweep
     before = (out / "summary.csv").read_text()
     engine = PoolEngine(1)
     try:
-        run = run_sweep(load_sweep(sweep), out, engine, progress=False)
+        run = run_sweep(load_sweep(sweep), out, engine, progress=True)
     finally:
         engine.close()
     assert run.cached == 16 and run.ran == [] and run.failed == {}
+    assert "16/16" in capsys.readouterr().err  # the progress bar counts cells, the finished ones too
     assert (out / "summary.csv").read_text() == before
 
 
@@ -173,3 +176,18 @@ def test_a_failing_cell_is_recorded_and_the_others_go_on(
     assert rows[1].startswith("good,0,defaults,wls,ok,") and rows[2].startswith(
         "broken,0,defaults,wls,failed,"
     )
+
+
+def test_skyfactor_report_rebuilds_the_sweep_report(
+    pool_sweep: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    from skyfactor.experiments.cli import main
+
+    _, out = pool_sweep
+    summary = (out / "summary.csv").read_text()
+    (out / "summary.csv").unlink()
+    assert main(["report", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert printed == (out / "report.md").read_text() and printed.startswith("# Sweep small")
+    assert "## Win / tie / loss against wls across recordings" in printed
+    assert (out / "summary.csv").read_text() == summary  # the same numbers from the same cell folders
