@@ -126,6 +126,12 @@ def result_tables(run: RunResult, max_examples: int = 10) -> str:
     )
     lines += ["", "## Positioning performance", ""]
     lines += positioning_table(m["methods"])
+    if "wls-nc" in m["methods"]:
+        policy = str(getattr(run.settings.nc_uncorrected, "value", run.settings.nc_uncorrected))
+        lines.append(
+            f"\nwls-nc: detected NLOS satellites without a LiDAR delay are `{policy}` "
+            "(setting `nc_uncorrected`: keep or exclude)."
+        )
     _, _, _, src = satellite_counts(run.table, run.perception, run.signal_class)
     lines += ["", f"## Satellite numbers (classes from: {src})", ""]
     lines += satellites_table(m["satellites"])
