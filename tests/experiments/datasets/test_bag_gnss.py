@@ -16,6 +16,7 @@ from skyfactor.experiments.datasets.bag_gnss import (
     RawxRead,
     rawx_messages,
     read_rawx,
+    shortest_float64,
     write_rawx_bag,
     write_rawx_messages,
 )
@@ -314,3 +315,12 @@ def test_systems_keep_only_their_records(tmp_path: Path) -> None:
     d = read_rawx(bag, systems="GC").data
     assert set(d.sat.astype("<U1").tolist()) == {"G", "C"}
     assert d.n_epochs == len(TOWS)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e-2, 1.0, 1e3, 1e5, 1e8])
+def test_float32_dopplers_become_the_float64_of_their_shortest_decimal(scale: float) -> None:
+    rng = np.random.default_rng(7)
+    x32 = (rng.uniform(-1.0, 1.0, 20_000) * scale).astype(np.float32)
+    np.testing.assert_array_equal(shortest_float64(x32), x32.astype(str).astype(np.float64))
+    rinex = np.round(rng.uniform(-4000.0, 4000.0, 20_000), 3)  # 3 decimals survive float32 below 8192 Hz
+    np.testing.assert_array_equal(shortest_float64(rinex.astype(np.float32)), rinex)
