@@ -56,6 +56,19 @@ def camera_table(sim: Simulator) -> dict[str, Any]:
     return out
 
 
+def _imu_noise(sim: Simulator) -> dict[str, float]:
+    """``[imu]`` gravity and white-noise densities of the simulated unit (for the GNSS/INS window)."""
+    from .imu import MTI10
+    from .trajectory import GRAVITY_MPS2
+
+    imu = sim.scene.imu
+    if imu.mems:
+        gyro, accel = MTI10.gyro_noise_density_dps_rthz, MTI10.accel_noise_mps2_rthz
+    else:  # per-sample sigmas at the sample rate
+        gyro, accel = imu.gyro_noise_dps / math.sqrt(imu.rate_hz), imu.accel_noise_mps2 / math.sqrt(imu.rate_hz)
+    return {"gravity_mps2": GRAVITY_MPS2, "gyro_noise_dps_rthz": gyro, "accel_noise_mps2_rthz": accel}
+
+
 def write_dataset_toml(sim: Simulator, out_dir: Path, files: dict[str, Path]) -> Path:
     """Write ``out_dir/dataset.toml`` describing the recording; returns its path."""
     scene = sim.scene
@@ -104,6 +117,7 @@ def write_dataset_toml(sim: Simulator, out_dir: Path, files: dict[str, Path]) ->
                 "rate_hz": float(scene.imu.rate_hz),
                 "orientation": "body in ENU, ROS quaternion (x, y, z, w); yaw about up = -heading",
                 "heading_noise_deg": float(scene.imu.heading_noise_deg),
+                **_imu_noise(sim),
             },
         )
     lines += _table(

@@ -171,7 +171,10 @@ def simulate_gnss(
         pr = pr_clean + mp + white
         lam = C_MPS / carrier_hz(sig.sat)
         dop = -rate_clean / lam + d_err
-        cls = np.where(obs.tracked, sig.cls, int(SignalClass.BLOCKED))
+        tracked = obs.tracked
+        if settings.outage_s > 0.0 and 0.0 <= t_rel[k] - settings.outage_start_s < settings.outage_s:
+            tracked = np.zeros_like(tracked)  # under a structure: nothing received
+        cls = np.where(tracked, sig.cls, int(SignalClass.BLOCKED))
         nan = np.full(cls.shape[0], np.nan)
         rec = cls != int(SignalClass.BLOCKED)
         ids = model.world.facades.ids

@@ -189,6 +189,10 @@ class GnssSettings:
     """Initial receiver clock drift range [s/s]."""
     clock_drift_rw_sps_per_sqrt_s: float = 2e-10
     """Random walk of the clock drift [s/s/sqrt(s)]."""
+    outage_start_s: float = 0.0
+    """Start of a GNSS outage (the street passing under a structure) [s after the first epoch]."""
+    outage_s: float = 0.0
+    """Length of the outage [s] (0: none): no signal is received from ``outage_start_s`` for this long."""
     isb_s: dict[str, Range] = field(default_factory=lambda: {"C": (-3e-8, 3e-8), "E": (-1e-8, 1e-8)})
     """Inter-system bias range per constellation relative to GPS [s] (constant + 0.1 ns/sqrt(s) walk)."""
     iono_alpha: tuple[float, float, float, float] = (1.118e-08, 7.451e-09, -5.961e-08, -5.961e-08)
@@ -197,6 +201,9 @@ class GnssSettings:
     """Klobuchar beta coefficients."""
     humidity: float = 0.7
     """Relative humidity of the Saastamoinen troposphere."""
+    bag_rawx: bool = False
+    """Also write the observations of ``obs.rnx`` into the sensor bag as ``ublox_msgs/RxmRAWX`` on
+    ``/ublox/rxmraw``, one message per epoch (read with ``[gnss] source = "bag"``)."""
 
 
 @dataclass(frozen=True)
@@ -386,6 +393,9 @@ class ImuSettings:
     """Accelerometer bias standard deviation per axis [m/s^2]."""
     accel_noise_mps2: float = 0.03
     """Accelerometer white noise per sample [m/s^2]."""
+    mems: bool = False
+    """Use the MEMS error model of :mod:`.imu` (Xsens MTi-10 datasheet values: turn-on and in-run biases,
+    white noise, vibration) instead of the four figures above."""
 
 
 @dataclass(frozen=True)

@@ -137,8 +137,13 @@ class Simulator:
         )
 
     def imu(self) -> ImuSamples:
-        """IMU/AHRS samples over the trajectory."""
-        return simulate_imu(self.trajectory, self.scene.imu, float(self.origin_llh[0]), self.rngs["imu"])
+        """IMU/AHRS samples over the trajectory (with the MEMS errors of :mod:`.imu` when ``[imu] mems``)."""
+        settings = self.scene.imu
+        if not settings.mems:
+            return simulate_imu(self.trajectory, settings, float(self.origin_llh[0]), self.rngs["imu"])
+        from .imu import with_mems_errors
+
+        return with_mems_errors(self.trajectory, settings, float(self.origin_llh[0]), self.rngs["imu"])
 
     def run_date_utc(self) -> _dt.datetime:
         """A fixed 'file creation' date derived from the scene (keeps outputs byte-identical per seed)."""
