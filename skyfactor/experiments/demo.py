@@ -35,10 +35,11 @@ PAPER: dict[str, dict[str, float]] = {
 
 
 def demo_methods() -> tuple[Estimator, ...]:
-    """Methods of the demo: the pipeline's defaults and ``window`` (about 1 s per canyon at 150 epochs)."""
+    """Methods of the demo: the pipeline's defaults, ``window`` (about 1 s per canyon at 150 epochs) and
+    ``ins`` (the GNSS/INS window on the recording's 100 Hz IMU, a few seconds per canyon)."""
     from .pipeline import DEFAULT_METHODS, Estimator
 
-    return (*DEFAULT_METHODS, Estimator.WINDOW)
+    return (*DEFAULT_METHODS, Estimator.WINDOW, Estimator.INS)
 
 
 @dataclass(frozen=True)
@@ -130,9 +131,9 @@ def demo_table(result: DemoResult) -> str:
     """The demo's markdown table: mean 2D error per method and canyon, the paper's figures in brackets."""
     lines = ["", "skyfactor demo: mean 2D error [m] (paper's figure in brackets)", ""]
     lines.append(
-        "| canyon | wls | wls-ne | wls-nc | fg | fg-nc | fg-huber | window | wls-ne avail. | NLOS fraction |"
+        "| canyon | wls | wls-ne | wls-nc | fg | fg-nc | fg-huber | window | ins | wls-ne avail. | NLOS fraction |"
     )
-    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for canyon in result.canyons:
         m = canyon.metrics
         meth = m.get("methods", {})
@@ -144,7 +145,7 @@ def demo_table(result: DemoResult) -> str:
         lines.append(
             f"| {canyon.name} | {_f(mean('wls'))} [{paper['wls']:.2f}] | {_f(mean('wls-ne'))} | "
             f"{_f(mean('wls-nc'))} [{paper['wls-nc']:.2f}] | {_f(mean('fg'))} | {_f(mean('fg-nc'))} | "
-            f"{_f(mean('fg-huber'))} | {_f(mean('window'))} | "
+            f"{_f(mean('fg-huber'))} | {_f(mean('window'))} | {_f(mean('ins'))} | "
             f"{_f(meth.get('wls-ne', {}).get('availability'), '{:.1%}')} "
             f"[{paper['wls-ne_availability']:.1%}] | "
             f"{_f(m.get('satellites', {}).get('nlos_fraction'), '{:.1%}')} [{paper['nlos_fraction']:.1%}] |"
@@ -153,7 +154,7 @@ def demo_table(result: DemoResult) -> str:
         if vis:
             lines.append(
                 f"|   visibility accuracy | LOS {_f(vis.get('los_accuracy'), '{:.1%}')} [paper 93.0-96.3%], "
-                f"NLOS {_f(vis.get('nlos_accuracy'), '{:.1%}')} [paper 89.6-95.2%] ||||||||"
+                f"NLOS {_f(vis.get('nlos_accuracy'), '{:.1%}')} [paper 89.6-95.2%] |||||||||"
             )
     lines += ["", f"result folders under {result.out}/ (table.md, metrics.json, epochs.csv, plots); "
               f"total {result.total_s:.0f} s"]  # fmt: skip

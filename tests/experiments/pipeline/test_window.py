@@ -173,7 +173,7 @@ def test_window_is_opt_in_except_in_the_demo() -> None:
     from skyfactor.experiments.demo import demo_methods
 
     assert Estimator.WINDOW not in DEFAULT_METHODS
-    assert demo_methods() == (*DEFAULT_METHODS, Estimator.WINDOW)
+    assert demo_methods() == (*DEFAULT_METHODS, Estimator.WINDOW, Estimator.INS)
 
 
 def test_hk_window_matches_spp(tmp_path: Path, hk_dir: Path) -> None:
