@@ -953,19 +953,25 @@ def shortest_float64(x32: npt.ArrayLike) -> FloatArray:
 
     ``1234.567`` stored as float32 is 1234.5670166015625; this gives float64 ``1234.567`` (as ``repr`` of a
     numpy float32 would), vectorised: per value the fewest decimals d with ``float32(rint(x 10^d) / 10^d) == x``
-    (``n / 10^d`` is the float nearest the decimal: both are exact in float64 and IEEE division rounds once).
+    (``n / 10^d`` is the float nearest the decimal: both are exact in float64 and IEEE division rounds once;
+    d < 0 for large values, whose shortest form ends in zeros).
     """
     a = np.asarray(x32, dtype=np.float32).reshape(-1)
     x = a.astype(np.float64)
     out = np.full(x.shape, np.nan)
     todo = np.isfinite(x)
     out[~todo] = x[~todo]
-    for d in range(0, 13):
+    big = float(np.max(np.abs(x[todo]))) if todo.any() else 0.0
+    d_min = -math.floor(math.log10(big)) if big >= 10.0 else 0
+    for d in range(d_min, 13):  # the fewest significant digits first (d < 0: trailing zeros before the point)
         if not todo.any():
             break
-        scale = 10.0**d
-        n = np.rint(x[todo] * scale)
-        cand = n / scale
+        if d < 0:
+            n = np.rint(x[todo] / 10.0 ** (-d))
+            cand = n * 10.0 ** (-d)
+        else:
+            n = np.rint(x[todo] * 10.0**d)
+            cand = n / 10.0**d
         ok = (cand.astype(np.float32) == a[todo]) & (np.abs(n) < 2.0**53)
         idx = np.flatnonzero(todo)[ok]
         out[idx] = cand[ok]
