@@ -6,8 +6,8 @@ Loads once, then times the solve only (medians of ``--runs`` runs, interleaved):
 (``fg``, default settings: WLS starts, whose time is included), the graph from previous-solution starts
 (``fg/prev``), and with ``--robust`` also ``wls-fde``, ``fg-huber``, ``fg-dcs``. Checks both graphs against WLS
 on every epoch with both weighting models (position 1e-6 m, covariance 1e-9 relative) and prints the
-horizontal RMS against the truth file. Other jobs may share the cores: the load average and the ratio of graph
-to WLS time are printed beside the rates.
+horizontal RMS against the truth file. Other jobs may share the cores: the load average, the ratio of graph
+to WLS time and the rates from CPU time (``time.process_time``, medians) are printed beside the rates.
 """
 
 from __future__ import annotations
@@ -54,15 +54,24 @@ def horizontal_errors_m(sol: Solution, truth: np.ndarray) -> tuple[np.ndarray, i
     return np.asarray(errs), n_truth
 
 
+CPU_S: dict[str, float] = {}
+"""Median CPU time [s] of each function of the last :func:`timed` call, by name."""
+
+
 def timed(fs: dict[str, Callable[[], Solution]], runs: int) -> tuple[dict[str, Solution], dict[str, float]]:
-    """Solutions and median solve times [s] of ``fs``, run interleaved (so that a change of load hits all)."""
+    """Solutions and median solve times [s] of ``fs``, run interleaved (so that a change of load hits all);
+    their median CPU times go to :data:`CPU_S`."""
     sols = {name: f() for name, f in fs.items()}
     times: dict[str, list[float]] = {name: [] for name in fs}
+    cpu: dict[str, list[float]] = {name: [] for name in fs}
     for _ in range(runs):
         for name, f in fs.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             f()
             times[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
+    CPU_S.clear()
+    CPU_S.update({name: statistics.median(c) for name, c in cpu.items()})
     return sols, {name: statistics.median(t) for name, t in times.items()}
 
 
@@ -102,12 +111,15 @@ def main() -> int:
             },
             args.runs,
         )
-        print(f"[{wname}] wls {n_ep / t['wls']:6.0f} epochs/s")
+        print(
+            f"[{wname}] wls {n_ep / t['wls']:6.0f} epochs/s (CPU time: {n_ep / CPU_S['wls']:6.0f} epochs/s)"
+        )
         for name in ("fg", "fg/prev"):
             fg = sols[name]
             same, dp, rel = agreement(sols["wls"], fg)
             print(
-                f"[{wname}] {name:7s} {n_ep / t[name]:6.0f} epochs/s ({t[name] / t['wls']:.2f} x WLS time, "
+                f"[{wname}] {name:7s} {n_ep / t[name]:6.0f} epochs/s (CPU time: {n_ep / CPU_S[name]:6.0f} epochs/s; "
+                f"{t[name] / t['wls']:.2f} x WLS time, "
                 f"mean {fg.n_iter[fg.ok].mean():.2f} iterations) | statuses equal: {same} | "
                 f"max |dp| {dp:.2e} m | max rel cov {rel:.2e}"
             )

@@ -7,10 +7,14 @@ files written for both):
     skyfactor spp OBS NAV... -o X.pos --ecef --systems G,C,E --elev-mask-deg 15 --weighting rtklib
     rnx2rtkp -x 0 -p 0 -f 1 -m 15 -sys G,C,E -e -o Y.pos OBS NAV...      (progress on stderr discarded)
 
-Usage: ``python benchmarks/bench_spp.py [--runs N] [--estimator wls|graph|window] [--no-importtime]``. Prints
-both medians (min, max), their ratio, the load average before and after (the machine is shared: a ratio
-measured under load is the figure to trust, not the absolute times), and the ``python -X importtime``
-breakdown of the spp start-up (top 15 by cumulative time). Without ``rnx2rtkp`` on PATH it says so (install:
+Usage: ``python benchmarks/bench_spp.py [--runs N] [--estimator wls|graph|window] [--no-importtime]
+[--bytecode cache|env]``. Prints both medians (min, max), skyfactor's CPU time (user + system of the child,
+median), their ratio, the load average before and after (the machine is shared: a ratio or a CPU time measured
+under load is the figure to trust, not the absolute wall times), and the ``python -X importtime`` breakdown of
+the spp start-up (top 15 by cumulative time). ``--bytecode cache`` (default) lets the timed processes use a
+bytecode cache (in a temporary ``PYTHONPYCACHEPREFIX``, warmed by an untimed run), as an installed package
+has; ``env`` keeps the environment as it is (with ``PYTHONDONTWRITEBYTECODE=1`` every run compiles every
+module from source, 0.1-0.3 s more). Without ``rnx2rtkp`` on PATH it says so (install:
 ``apt-get install rtklib``) and times skyfactor alone; without the recording it skips.
 """
 
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -51,11 +56,17 @@ def rnx2rtkp_cmd(exe: str, out_pos: str) -> list[str]:
             str(OBS), *map(str, NAVS)]  # fmt: skip
 
 
-def timed_s(cmd: list[str]) -> float:
-    """Wall time [s] of one run of ``cmd`` (stdout and stderr discarded; a failure raises)."""
+def timed_s(cmd: list[str], env: dict[str, str] | None = None, cpu: list[float] | None = None) -> float:
+    """Wall time [s] of one run of ``cmd`` (stdout and stderr discarded; a failure raises); with ``cpu``, the
+    child's user + system CPU time [s] is appended to it."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if cpu is not None:
+        cpu.append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
+    return wall
 
 
 def load_average() -> str:
@@ -89,6 +100,10 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=7, help="timed runs of each program (default: %(default)s)")
     ap.add_argument("--estimator", default="wls", choices=("wls", "graph", "window"))
     ap.add_argument("--no-importtime", action="store_true", help="skip the import-time breakdown")
+    ap.add_argument(
+        "--bytecode", default="cache", choices=("cache", "env"),
+        help="cache: the timed runs use a bytecode cache (default); env: as the environment says",
+    )  # fmt: skip
     args = ap.parse_args()
     if args.runs < 1:
         ap.error(f"--runs must be >= 1, got {args.runs}")
@@ -99,16 +114,21 @@ def main() -> int:
     if rtk is None:
         print("rnx2rtkp: not on PATH, skyfactor timed alone (install RTKLIB: apt-get install rtklib)")
     t_sky: list[float] = []
+    c_sky: list[float] = []
     t_rtk: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         sky = skyfactor_cmd(f"{tmp}/sky.pos", args.estimator)
         ref = None if rtk is None else rnx2rtkp_cmd(rtk, f"{tmp}/rtk.pos")
-        timed_s(sky)  # warm the page cache and the bytecode cache; not counted
+        env = dict(os.environ)
+        if args.bytecode == "cache":
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            env["PYTHONPYCACHEPREFIX"] = f"{tmp}/pycache"
+        timed_s(sky, env)  # warm the page cache and the bytecode cache; not counted
         if ref is not None:
             timed_s(ref)
         load_before = load_average()
         for _ in range(args.runs):  # interleaved, so both see the same load
-            t_sky.append(timed_s(sky))
+            t_sky.append(timed_s(sky, env, c_sky))
             if ref is not None:
                 t_rtk.append(timed_s(ref))
         load_after = load_average()
@@ -118,6 +138,8 @@ def main() -> int:
     print(f"load average before: {load_before}; after: {load_after}")
     print(f"skyfactor spp ({args.estimator}): {_stats(t_sky)} = {N_EPOCHS / med_sky:.0f} epochs/s; "
           f"issue-2 target <= {SPP_TARGET_S:.1f} s: {'met' if med_sky <= SPP_TARGET_S else 'NOT met'}")  # fmt: skip
+    print(f"skyfactor spp CPU time (user + system): median {statistics.median(c_sky):.3f} s "
+          f"(min {min(c_sky):.3f}); bytecode: {args.bytecode}")  # fmt: skip
     if t_rtk:
         med_rtk = statistics.median(t_rtk)
         ratio = med_sky / med_rtk

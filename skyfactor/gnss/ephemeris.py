@@ -424,35 +424,43 @@ def _glonass_states(
 def _tgd_for_codes(
     letters: list[str], codes: list[str], tgd1: FloatArray, tgd2: FloatArray, e1: FloatArray
 ) -> FloatArray:
-    """Group delay per satellite for its observation code (see :attr:`SatStates.tgd_s`)."""
+    """Group delay per satellite for its observation code (see :attr:`SatStates.tgd_s`).
+
+    GPS / QZSS: TGD on band 1, ``(f1/f2)^2`` TGD on band 2; Galileo: the E1 BGD on band 1, ``(f1/f5a)^2`` BGD
+    E1-E5a on band 5, ``(f1/f5b)^2`` BGD E1-E5b on band 7; BeiDou: TGD1 on band 2, TGD2 on band 7, 0 on band 6;
+    GLONASS band 1: its delay; NaN for other combinations. Decided per (system, band) pair, not per record.
+    """
     g12 = (FREQ_L1_HZ / FREQ_L2_HZ) ** 2
     e1e5a = (FREQ_L1_HZ / FREQ_L5_HZ) ** 2
     e1e5b = (FREQ_L1_HZ / FREQ_E5B_HZ) ** 2
     out = np.full(len(letters), np.nan)
-    for k, (s, c) in enumerate(zip(letters, codes, strict=True)):
-        band = c[1:2]
-        if s in ("G", "J"):
-            if band == "1":
-                out[k] = tgd1[k]
-            elif band == "2":
-                out[k] = g12 * tgd1[k]
-        elif s == "E":
-            if band == "1":
-                out[k] = e1[k]
-            elif band == "5":
-                out[k] = e1e5a * tgd1[k]
-            elif band == "7":
-                out[k] = e1e5b * tgd2[k]
-        elif s == "C":
-            if band == "2":
-                out[k] = tgd1[k]
-            elif band == "7":
-                out[k] = tgd2[k]
-            elif band == "6":
-                out[k] = 0.0
-        elif s == "R" and band == "1":
-            out[k] = tgd1[k]
+    if not letters:
+        return out
+    pair = np.char.add(np.asarray(letters, dtype="<U1"), _bands(codes))
+    rules: dict[str, tuple[FloatArray | None, float]] = {
+        "G1": (tgd1, 1.0), "G2": (tgd1, g12), "J1": (tgd1, 1.0), "J2": (tgd1, g12),
+        "E1": (e1, 1.0), "E5": (tgd1, e1e5a), "E7": (tgd2, e1e5b),
+        "C2": (tgd1, 1.0), "C7": (tgd2, 1.0), "C6": (None, 0.0), "R1": (tgd1, 1.0),
+    }  # fmt: skip
+    for key in np.unique(pair).tolist():
+        rule = rules.get(key)
+        if rule is None:
+            continue
+        rows = pair == key
+        src, factor = rule
+        if src is None:
+            out[rows] = 0.0
+        elif factor == 1.0:
+            out[rows] = src[rows]
+        else:
+            out[rows] = factor * src[rows]
     return out
+
+
+def _bands(codes: list[str]) -> npt.NDArray[np.str_]:
+    """The band character ``c[1:2]`` of each code, computed once per distinct code."""
+    uniq = {c: c[1:2] for c in set(codes)}
+    return np.asarray([uniq[c] for c in codes], dtype="<U1")
 
 
 def satellite_states(

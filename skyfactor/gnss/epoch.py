@@ -53,7 +53,11 @@ def carrier_frequency_hz(
     """
     sys_arr = np.asarray(system)
     code_arr = np.asarray(code)
-    band = np.array([c[1:2] for c in code_arr]) if code_arr.size else np.zeros(0, dtype="<U1")
+    width = code_arr.dtype.itemsize // 4 if code_arr.dtype.kind == "U" else 0
+    if code_arr.size and code_arr.ndim == 1 and width >= 2:  # the second character of each code, as c[1:2]
+        band = np.ascontiguousarray(code_arr, dtype=f"<U{width}").view("<U1").reshape(-1, width)[:, 1]
+    else:
+        band = np.array([c[1:2] for c in code_arr]) if code_arr.size else np.zeros(0, dtype="<U1")
     f = np.zeros(sys_arr.shape, dtype=np.float64)
     l1 = np.isin(sys_arr, ["G", "E", "J", "S"]) & (band == "1")
     f[l1] = FREQ_L1_HZ
@@ -288,8 +292,13 @@ def build_measurements(
     has_pr = np.isfinite(pr) & (pr > 0.0)
     reason[~has_pr] = "no_pseudorange"
     reason[has_pr & (freq <= 0.0)] = "unknown_signal"
-    prn = np.array([int(x[1:]) if x[1:].isdigit() else 0 for x in sat], dtype=np.int64)
-    limit = np.array([limits.get(x, 999) for x in sys_kept], dtype=np.int64) if n_rec else np.zeros(0, int)
+    # per distinct satellite / system, not per record (iterating a numpy string array is slow)
+    names, name_of = np.unique(sat, return_inverse=True)
+    prn = np.array([int(x[1:]) if x[1:].isdigit() else 0 for x in names.tolist()], dtype=np.int64)
+    prn = prn[name_of.reshape(-1)] if n_rec else np.zeros(0, dtype=np.int64)
+    letters, letter_of = np.unique(sys_kept, return_inverse=True)
+    limit = np.array([limits.get(x, 999) for x in letters.tolist()], dtype=np.int64)
+    limit = limit[letter_of.reshape(-1)] if n_rec else np.zeros(0, int)
     over = prn > limit
     reason[has_pr & over] = "prn_out_of_range"
     candidates = has_pr & (freq > 0.0) & ~over

@@ -147,8 +147,58 @@ TOT_UNKNOWN_S = (0.9e9, 1.1e9)
 """RINEX 3 writes 0.9999E+09 for an unknown transmission time: values in this interval mean "unknown"."""
 
 
+def _kepler_screen(sys: str) -> tuple[tuple[int, float, float, bool, bool], ...]:
+    """The checks of :func:`check_kepler_fields` for ``sys`` except sqrt(A) and the transmission time, as
+    ``(index, lo, hi, blank allowed, whole number)``."""
+    lim = _KEPLER_LIMITS[sys]
+    rows: list[tuple[int, float, float, bool, bool]] = [
+        (k, lo, hi, True, False) for k, (_, lo, hi, _) in _KEPLER_COMMON.items()
+    ]
+    rows.append((0, -lim.af0_s, lim.af0_s, False, False))
+    rows += [(1, -lim.af1_sps, lim.af1_sps, True, False), (2, -lim.af2_sps2, lim.af2_sps2, True, False)]
+    rows.append((8, 0.0, lim.e_max, False, False))
+    rows.append((15, math.radians(lim.i0_deg[0]), math.radians(lim.i0_deg[1]), False, False))
+    rows += [(k, -lim.tgd_s, lim.tgd_s, True, False) for k in ((25, 26) if sys in ("E", "C") else (25,))]
+    rows += [(3, 0.0, 1023.0, True, True), (20, 0.0, 65535.0, True, True), (24, 0.0, 4095.0, True, True)]
+    if sys in ("G", "J"):
+        rows += [(26, 0.0, 1023.0, True, True), (28, 0.0, 1000.0, True, False)]
+    if sys == "C":
+        rows.append((28, 0.0, 1023.0, True, True))
+    return tuple(rows)
+
+
+_KEPLER_SCREEN = {s: _kepler_screen(s) for s in _KEPLER_LIMITS}
+"""Per constellation, the field checks of :func:`check_kepler_fields` as plain comparisons."""
+
+
+def _kepler_fields_pass(sys: str, data: list[float]) -> bool:
+    """True when every check of :func:`check_kepler_fields` passes (the same comparisons, without building
+    any message); False sends the record through the checks that name the failing field."""
+    for k, lo, hi, blank_ok, whole in _KEPLER_SCREEN[sys]:
+        v = data[k]
+        if v != v:
+            if blank_ok:
+                continue
+            return False
+        if not lo <= v <= hi or (whole and v != round(v)):
+            return False
+    sqrt_a = data[10]
+    if not any(lo <= sqrt_a <= hi for lo, hi in _KEPLER_LIMITS[sys].sqrt_a_bands):
+        return False
+    tot = data[27]
+    if tot == tot and not TOT_UNKNOWN_S[0] <= tot <= TOT_UNKNOWN_S[1]:
+        return bool(-SECONDS_PER_WEEK <= tot <= 2.0 * SECONDS_PER_WEEK)
+    return True
+
+
 def check_kepler_fields(sys: str, data: list[float]) -> None:
     """Range of every numeric field of a Keplerian record (``data`` in RINEX order, NaN = blank)."""
+    if not _kepler_fields_pass(sys, data):
+        _check_kepler_fields_one_by_one(sys, data)
+
+
+def _check_kepler_fields_one_by_one(sys: str, data: list[float]) -> None:
+    """The checks of :func:`check_kepler_fields` in order, raising :class:`RecordError` at the first that fails."""
     lim = _KEPLER_LIMITS[sys]
     for k, (what, lo, hi, ref) in _KEPLER_COMMON.items():
         if not math.isnan(data[k]):  # the orbit fields are never blank (checked before)

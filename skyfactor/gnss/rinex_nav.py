@@ -79,7 +79,7 @@ def _num(text: str) -> float:
     if not s:
         return math.nan
     try:
-        value = float(s.replace("D", "E").replace("d", "E"))
+        value = float(s.translate(_FORTRAN_EXPONENT))
     except ValueError:
         raise RecordError(f"unreadable number {s!r}") from None
     if not math.isfinite(value):
@@ -87,8 +87,28 @@ def _num(text: str) -> float:
     return value
 
 
+_FORTRAN_EXPONENT = str.maketrans("Dd", "EE")
+"""``D`` / ``d`` exponents (Fortran) as ``E``, in one pass."""
+
+
 def _fields(line: str, start: int, count: int) -> list[float]:
-    return [_num(line[start + 19 * k : start + 19 * (k + 1)]) for k in range(count)]
+    """The ``count`` D19.12 fields of a data line from column ``start`` (:func:`_num` of each, inlined)."""
+    out: list[float] = []
+    isfinite = math.isfinite
+    table = _FORTRAN_EXPONENT
+    for k in range(start, start + 19 * count, 19):
+        s = line[k : k + 19].strip()
+        if not s:
+            out.append(math.nan)
+            continue
+        try:
+            value = float(s.translate(table))
+        except ValueError:
+            raise RecordError(f"unreadable number {s!r}") from None
+        if not isfinite(value):
+            raise RecordError(f"non-finite number {s!r}")
+        out.append(value)
+    return out
 
 
 _MIN_YEAR = 1980
@@ -521,17 +541,22 @@ def _read_one(
     return head, n_used
 
 
+_DEDUPE_SKIP = frozenset({"line", "file_index", "tot_week", "tot_s"})
+"""Record fields that do not make two records different (where and when a record was read or sent)."""
+
+
 def _dedupe_key(rec: dict[str, Any]) -> tuple[Any, ...]:
-    skip = {"line", "file_index", "tot_week", "tot_s"}
-    items = []
-    for k in sorted(rec):
-        if k in skip:
-            continue
-        v = rec[k]
-        if isinstance(v, float) and math.isnan(v):
-            v = "nan"
-        items.append((k, v))
-    return tuple(items)
+    """The ``(field, value)`` pairs of a record in field order, NaN as ``'nan'`` (so equal records compare
+    equal), without the fields of :data:`_DEDUPE_SKIP`."""
+    return tuple(
+        (k, "nan" if isinstance(v, float) and v != v else v)
+        for k, v in sorted(rec.items(), key=_first)
+        if k not in _DEDUPE_SKIP
+    )
+
+
+def _first(item: tuple[str, Any]) -> str:
+    return item[0]
 
 
 def _build_kepler(sys: str, recs: list[dict[str, Any]]) -> KeplerEphemerides | None:

@@ -123,7 +123,6 @@ def read_obs(path: str | Path, *, systems: Iterable[str] | None = None, strict: 
             Constellation.from_letter(ch)  # ValueError naming the valid letters
         sel = frozenset(letters)
     lines = _load_lines(p)
-    lines = _load_lines(p)
     reader = ObsReader(str(p), lines, sel, strict)
     parsed = parse_header(str(p), lines, reader.note)
     reader.use_header(parsed)

@@ -29,6 +29,7 @@ def read_data3(rd: ObsReader, start: int) -> None:
     default_sys = rd.system if rd.system != "M" else "G"
     unknown_reported: set[int] = set()
     rec_sat, rec_epoch, rec_line = rd.rec_sat, rd.rec_epoch, rd.rec_line
+    sat_append, epoch_append, line_append = rec_sat.append, rec_epoch.append, rec_line.append
     i = start
     while i < n_lines:
         line = lines[i]
@@ -76,19 +77,29 @@ def read_data3(rd: ObsReader, start: int) -> None:
         assert week is not None and tow is not None
         # The records: every non-blank line up to the next epoch header (each names its satellite, so a
         # blank line cannot shift them); their number must be the one announced.
-        recs: list[int] = []
-        k = i + 1
-        while k < n_lines:
-            rec = lines[k]
-            if rec.startswith(b">"):
-                break
-            if rec.strip():
-                if rec[3:4] != b" " and looks_like_header(rec, 3):
+        end = i + 1 + n
+        if (
+            end <= n_lines
+            and (end == n_lines or lines[end][:1] == b">")
+            and _plain_records3(lines[i + 1 : end])
+        ):
+            # the usual layout: exactly the announced records, then the next epoch header (or the end)
+            recs: range | list[int] = range(i + 1, end)
+            k = end
+        else:
+            recs = []
+            k = i + 1
+            while k < n_lines:
+                rec = lines[k]
+                if rec.startswith(b">"):
                     break
-                recs.append(k)
-            k += 1
+                if rec.strip():
+                    if rec[3:4] != b" " and looks_like_header(rec, 3):
+                        break
+                    recs.append(k)
+                k += 1
         if len(recs) > n:
-            recs = _split_extra3(rd, recs, n)
+            recs = _split_extra3(rd, list(recs), n)
         if len(recs) != n:
             if k >= n_lines and len(recs) < n:
                 why = f"file ends inside the epoch: {n} satellites announced, {len(recs)} read"
@@ -131,10 +142,19 @@ def read_data3(rd: ObsReader, start: int) -> None:
             body = rec[3 : 3 + w]
             lay.bodies.append(body if len(body) == w else body.ljust(w))
             lay.rows.append(len(rec_sat))
-            rec_sat.append(rec[:3])
-            rec_epoch.append(e)
-            rec_line.append(k + 1)
+            sat_append(rec[:3])
+            epoch_append(e)
+            line_append(k + 1)
         i = nxt
+
+
+def _plain_records3(block: list[bytes]) -> bool:
+    """True when every line of ``block`` is a satellite record as the general loop of :func:`read_data3` takes
+    it: not blank, not an epoch line ('>'), not a slightly damaged epoch header."""
+    for rec in block:
+        if rec[:1] == b">" or not rec.strip() or (rec[3:4] != b" " and looks_like_header(rec, 3)):
+            return False
+    return True
 
 
 def _next_epoch3(rd: ObsReader, k: int) -> int:

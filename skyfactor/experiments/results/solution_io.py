@@ -17,8 +17,9 @@ import numpy.typing as npt
 
 from ...errors import InputFileError
 from ...estimation.solution import EpochStatus, Solution
+from ...gnss.constants import WGS84_A_M, WGS84_E2
 from ...gnss.epoch import MeasurementTable
-from ...gnss.frames import ecef_to_llh, rot_enu_ecef
+from ...gnss.frames import ecef_to_llh
 from ...gnss.rinex_obs import UnreadableEpoch
 
 __all__ = ["CSV_COLUMNS", "PosFile", "read_pos", "write_pos", "write_solution_csv"]
@@ -57,7 +58,11 @@ def write_pos(
             "  sdne(m)  sdeu(m)  sdun(m) age(s)  ratio"
         )
     tow_sol = solution.solution_tow_s
-    for i in np.flatnonzero(solution.ok):
+    solved = np.flatnonzero(solution.ok)
+    if not ecef:  # geodetic coordinates and ENU rotations of all solved epochs at once, each as on its own
+        llh_ok = _ecef_to_llh_each(solution.p_ecef_m[solved])
+        rot_ok = _rot_enu_ecef_each(llh_ok[:, 0], llh_ok[:, 1])
+    for n_ok, i in enumerate(solved):
         p = solution.p_ecef_m[i]
         q = solution.cov_ecef_m2[i]
         week = int(solution.week[i])
@@ -73,8 +78,8 @@ def write_pos(
             coord = f"{vals[0]:14.4f} {vals[1]:14.4f} {vals[2]:14.4f}"
             sd = (c[0, 0], c[1, 1], c[2, 2], c[0, 1], c[1, 2], c[2, 0])
         else:
-            llh = ecef_to_llh(p)
-            r = rot_enu_ecef(float(llh[0]), float(llh[1]))
+            llh = llh_ok[n_ok]
+            r = rot_ok[n_ok]
             c = r @ q @ r.T  # ENU covariance; RTKLIB prints n, e, u
             coord = f"{np.rad2deg(llh[0]):14.9f} {np.rad2deg(llh[1]):14.9f} {llh[2]:10.4f}"
             sd = (c[1, 1], c[0, 0], c[2, 2], c[1, 0], c[0, 2], c[2, 1])
@@ -84,6 +89,46 @@ def write_pos(
     from .outputs import atomic_write_text
 
     atomic_write_text(path, "\n".join(out) + "\n")  # a temporary file renamed when complete
+
+
+def _ecef_to_llh_each(p_ecef_m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(N, 3) :func:`~skyfactor.gnss.frames.ecef_to_llh` of each row of ``p_ecef_m`` (N, 3) as if converted on
+    its own, bit for bit: the same fixed-point iteration, each point stopping at its own convergence (the batched
+    conversion stops all points together, which can move the last bits)."""
+    p = np.asarray(p_ecef_m, dtype=np.float64).reshape(-1, 3)
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    r2 = x * x + y * y
+    zk = z.copy()
+    v = np.full_like(r2, WGS84_A_M)
+    active = np.ones(r2.shape[0], dtype=bool)
+    for _ in range(12):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        zi = zk[idx]
+        rr = np.sqrt(r2[idx] + zi * zi)
+        sinp = np.divide(zi, rr, out=np.zeros_like(rr), where=rr > 0.0)
+        vi = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * sinp * sinp)
+        z_next = z[idx] + vi * WGS84_E2 * sinp
+        active[idx[np.abs(z_next - zi) < 1e-6]] = False
+        zk[idx] = z_next
+        v[idx] = vi
+    lat = np.where(r2 > 1e-12, np.arctan(zk / np.sqrt(np.maximum(r2, 1e-300))), np.sign(z) * np.pi / 2.0)
+    lon = np.where(r2 > 1e-12, np.arctan2(y, x), 0.0)
+    h = np.sqrt(r2 + zk * zk) - v
+    return np.stack([lat, lon, h], axis=-1)
+
+
+def _rot_enu_ecef_each(
+    lat_rad: npt.NDArray[np.float64], lon_rad: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """(N, 3, 3) :func:`~skyfactor.gnss.frames.rot_enu_ecef` of each ``(lat, lon)``, element for element."""
+    sl, cl, so, co = np.sin(lat_rad), np.cos(lat_rad), np.sin(lon_rad), np.cos(lon_rad)
+    r = np.zeros((lat_rad.shape[0], 3, 3))
+    r[:, 0, 0], r[:, 0, 1] = -so, co
+    r[:, 1, 0], r[:, 1, 1], r[:, 1, 2] = -sl * co, -sl * so, cl
+    r[:, 2, 0], r[:, 2, 1], r[:, 2, 2] = cl * co, cl * so, sl
+    return r
 
 
 def _fmt(v: float) -> str:
@@ -115,11 +160,12 @@ def write_solution_csv(path: str | Path, solution: Solution, table: MeasurementT
         w.writerow([*CSV_COLUMNS, *clock_cols])
         llh_all = ecef_to_llh(np.nan_to_num(solution.p_ecef_m))
         order = list(range(solution.n_epochs)) if table is None else table.file_order()
+        ok_all = solution.ok  # a property computed from the statuses: once, not per row
         for i in order:
             if isinstance(i, UnreadableEpoch):
                 w.writerow(unreadable_row(i, len(CSV_COLUMNS) + len(clock_cols)))
                 continue
-            ok = bool(solution.ok[i])
+            ok = bool(ok_all[i])
             row: list[str] = [
                 str(int(solution.week[i])),
                 repr(float(solution.tow_s[i])),
