@@ -83,7 +83,6 @@ __all__ = [
     "RawxRead",
     "load_bag_gnss",
     "rawx_messages",
-    "rawx_topics",
     "read_rawx",
     "read_rawx_obs",
     "shortest_float64",
@@ -170,14 +169,6 @@ def _rinex_tow(tow_s: float) -> tuple[int, float]:
         frac -= 10_000_000
     carry, isec = divmod(isec, int(SECONDS_PER_WEEK))
     return carry, float(f"{isec}.{frac:07d}")
-
-
-def rawx_topics(bag: str | Path) -> dict[str, str]:
-    """Topic -> message type of every topic of the bag (for messages naming what is there)."""
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([Path(bag)], default_typestore=ublox_typestore(ros2=True)) as reader:
-        return {c.topic: c.msgtype for c in reader.connections}
 
 
 def _open(bag: Path) -> Any:

@@ -324,3 +324,20 @@ def test_float32_dopplers_become_the_float64_of_their_shortest_decimal(scale: fl
     np.testing.assert_array_equal(shortest_float64(x32), x32.astype(str).astype(np.float64))
     rinex = np.round(rng.uniform(-4000.0, 4000.0, 20_000), 3)  # 3 decimals survive float32 below 8192 Hz
     np.testing.assert_array_equal(shortest_float64(rinex.astype(np.float32)), rinex)
+
+
+def test_receiver_clock_resets_are_counted_and_the_records_kept(tmp_path: Path) -> None:
+    """A u-blox clock steered in whole milliseconds flags its jumps in recStat; code, phase and time tag jump
+    together (the estimated clock takes them), so the records are read as they are and the jump is noted."""
+    from skyfactor.experiments.datasets.ublox_msgs import REC_STAT_CLK_RESET
+
+    def change(k: int, msg: Any) -> None:
+        if k == 2:
+            msg.recStat |= REC_STAT_CLK_RESET
+
+    got = _read(tmp_path, _messages_with(change))
+    assert got.clock_resets == (3,)
+    assert_same_records(got.data, small_obs())
+    assert any(
+        "1 message(s) flag a receiver clock reset" in w and "first: message 3" in w for w in got.data.warnings
+    )
