@@ -6,6 +6,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,12 +17,16 @@ from ..gnss.epoch import MeasurementTable, build_measurements
 from ..gnss.rinex_nav import NavData, read_nav
 from ..gnss.rinex_obs import ObsData, read_obs
 
+if TYPE_CHECKING:
+    from ..estimation.ins import ImuData
+
 __all__ = ["ESTIMATORS", "ESTIMATOR_OPTIONS", "SppResult", "load_rinex", "run_spp", "summary_line"]
 
 ESTIMATOR_OPTIONS: dict[str, Estimator] = {
     "wls": Estimator.WLS,
     "graph": Estimator.FG,
     "window": Estimator.WINDOW,
+    "ins": Estimator.INS,
 }
 """The estimators of ``skyfactor spp --estimator`` by their option names (``graph``: the per-epoch graph)."""
 ESTIMATORS: tuple[Estimator, ...] = tuple(ESTIMATOR_OPTIONS.values())
@@ -76,12 +81,17 @@ def run_spp(
     settings: WlsSettings = WlsSettings(),
     estimator: Estimator = Estimator.WLS,
     max_prn: dict[str, int] | None = None,
+    imu: ImuData | None = None,
+    lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> SppResult:
     """Solve every epoch of a RINEX observation file with ``estimator`` (one of :data:`ESTIMATORS`).
 
     ``window`` is the sliding-window smoother with its own defaults (robust kernel, Doppler, motion model); the
-    WLS settings given here (systems, masks, weighting) are passed on to it.
+    WLS settings given here (systems, masks, weighting) are passed on to it. ``ins`` (the GNSS/INS window)
+    needs ``imu``, the IMU samples, and the antenna's ``lever_arm_m`` in the IMU frame [m].
     """
+    if estimator == Estimator.INS and imu is None:
+        raise ConfigError("run_spp: the ins estimator needs IMU samples (skyfactor spp --imu BAG)")
     if estimator not in ESTIMATORS:
         choices = ", ".join(e.value for e in ESTIMATORS)
         raise ConfigError(f"run_spp: unknown estimator '{estimator}'; choose one of {choices}")
@@ -94,6 +104,12 @@ def run_spp(
         from ..estimation.graph import GraphSettings, solve_graph
 
         sol = solve_graph(table, nav.iono_gps, GraphSettings(wls=settings), iono_bds=nav.iono_bds)
+    elif estimator == Estimator.INS:
+        from ..estimation.ins import InsSettings, solve_ins
+
+        assert imu is not None
+        ins_settings = InsSettings(wls=settings, lever_arm_m=lever_arm_m)
+        sol = solve_ins(table, nav.iono_gps, imu, ins_settings, iono_bds=nav.iono_bds)
     else:
         from ..estimation.window import WindowSettings, solve_window
 

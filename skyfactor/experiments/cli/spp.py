@@ -45,7 +45,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="measurement variance model",
     )
     p.add_argument(
-        "--estimator", choices=("wls", "graph", "window"), default="wls", help="estimator (default: wls)"
+        "--estimator",
+        choices=("wls", "graph", "window", "ins"),
+        default="wls",
+        help="estimator (default: wls)",
+    )
+    p.add_argument(
+        "--imu", metavar="BAG", help="ROS bag with the raw IMU (sensor_msgs/Imu) for --estimator ins"
+    )
+    p.add_argument("--imu-topic", default="/imu/data", help="IMU topic of --imu (default: /imu/data)")
+    p.add_argument(
+        "--lever-arm-m",
+        type=lambda s: tuple(float(x) for x in s.split(",")),
+        default=(0.0, 0.0, 0.0),
+        metavar="X,Y,Z",
+        help="antenna in the IMU frame (x right, y forward, z up) [m] for --estimator ins (default: 0,0,0)",
     )
     p.add_argument("--iono", choices=("klobuchar-gps", "klobuchar-own", "off"), default="klobuchar-gps")
     p.add_argument("--tropo", choices=("saastamoinen", "off"), default="saastamoinen")
@@ -94,9 +108,25 @@ def run(args: argparse.Namespace) -> int:
         atmosphere=AtmosphereSettings(iono=args.iono, tropo=args.tropo),
         chi2_reject=args.chi2_reject,
     )
+    imu = None
+    if args.estimator == "ins":
+        from ...errors import ConfigError, InputFileError
+        from ..datasets.imu import read_imu_bag
+
+        if args.imu is None:
+            raise ConfigError("--estimator ins needs the IMU: --imu BAG (a ROS bag with sensor_msgs/Imu)")
+        if len(args.lever_arm_m) != 3:
+            raise ConfigError(f"--lever-arm-m must be X,Y,Z in metres, got {args.lever_arm_m}")
+        from pathlib import Path
+
+        got = read_imu_bag(Path(args.imu), args.imu_topic)
+        if got.data is None:
+            raise InputFileError(args.imu, got.problem.removeprefix(f"{args.imu}: "))
+        imu = got.data
     result = run_spp(
-        args.obs, args.nav, settings, estimator=ESTIMATOR_OPTIONS[args.estimator], max_prn=max_prn
-    )
+        args.obs, args.nav, settings, estimator=ESTIMATOR_OPTIONS[args.estimator], max_prn=max_prn,
+        imu=imu, lever_arm_m=args.lever_arm_m,
+    )  # fmt: skip
     header = [
         "program   : skyfactor spp",
         f"inp file  : {args.obs}",

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
     from ...estimation.ins import ImuData
     from .config import DatasetConfig
 
-__all__ = ["IMU_MSGTYPES", "ImuRead", "read_imu"]
+__all__ = ["IMU_MSGTYPES", "ImuRead", "read_imu", "read_imu_bag"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -64,12 +65,32 @@ def _to_body(xyz: FloatArray, forward_axis: str) -> FloatArray:
 
 def read_imu(config: DatasetConfig, gap_report_s: float = 0.05) -> ImuRead:
     """The IMU samples of the dataset's bag (see the module docstring); gaps over ``gap_report_s`` are noted."""
-    from ...estimation.ins import ImuData
-
     if config.sensors is None:
         return ImuRead(None, "no [sensors] bag in the dataset")
-    bag = config.sensors.bag
-    topic = config.topics.imu
+    return read_imu_bag(
+        config.sensors.bag,
+        config.topics.imu,
+        config.sensors.stamp_offset_s,
+        config.imu.forward_axis,
+        gap_report_s,
+    )
+
+
+def read_imu_bag(
+    bag: Path,
+    topic: str = "/imu/data",
+    stamp_offset_s: float = 0.0,
+    forward_axis: str = "y",
+    gap_report_s: float = 0.05,
+) -> ImuRead:
+    """The IMU samples on ``topic`` of the ROS1 / ROS2 bag ``bag`` (see the module docstring).
+
+    ``stamp_offset_s`` is added to the header stamps (UTC UNIX seconds); ``forward_axis`` the bag's forward
+    IMU axis (``y`` skyfactor body, ``x`` REP-103).
+    """
+    from ...estimation.ins import ImuData
+
+    bag = Path(bag)
     if not bag.exists():
         return ImuRead(None, f"{bag}: bag not found")
     from rosbags.highlevel import AnyReader
@@ -88,7 +109,7 @@ def read_imu(config: DatasetConfig, gap_report_s: float = 0.05) -> ImuRead:
         wrong = sorted({c.msgtype for c in conns if c.msgtype not in IMU_MSGTYPES})
         if wrong:
             return ImuRead(None, f"{bag}: IMU topic {topic} carries {', '.join(wrong)}, not sensor_msgs/Imu")
-        off = config.sensors.stamp_offset_s
+        off = stamp_offset_s
         stamps: list[float] = []
         rows: list[tuple[float, float, float, float, float, float]] = []
         n_bad, first_bad = 0, math.nan
@@ -148,7 +169,7 @@ def read_imu(config: DatasetConfig, gap_report_s: float = 0.05) -> ImuRead:
             f"{bag}: IMU topic {topic}: {gaps.size} gap(s) longer than {gap_report_s:g} s, the longest "
             f"{t[k + 1] - t[k]:.3f} s after {_gps_label(float(t[k]))} (bridged by the INS)"
         )
-    axis = config.imu.forward_axis
+    axis = forward_axis
     data = ImuData(
         t,
         np.ascontiguousarray(_to_body(vals[:, :3], axis)),
