@@ -1,4 +1,5 @@
-"""The sensor bag: ROS1 (rosbags, ``Stores.ROS1_NOETIC``) with the camera, LiDAR and IMU topics.
+"""The sensor bag: ROS1 (rosbags, ``Stores.ROS1_NOETIC``) with the camera, LiDAR and IMU topics (and with the
+scene's ``[gnss] bag_rawx`` the GNSS observations as ``ublox_msgs/RxmRAWX``).
 
 Header stamps are UTC-based unix time (GPST minus the leap seconds). Topics, types and frames are in
 :data:`TOPICS`.
@@ -72,7 +73,9 @@ def write_sensor_bag(sim: Simulator, rec: GnssRecording, path: Path) -> tuple[Pa
     timing = {"render": 0.0, "lidar": 0.0, "bag_write": 0.0}
 
     def frame_times(rate_hz: float) -> np.ndarray:
-        return np.arange(0.0, t_last + 1e-9, 1.0 / rate_hz)
+        # sensor frames at their own whole periods from the start, up to the one nearest the last GNSS epoch
+        # (whose stamp may be a few ms off the second)
+        return np.arange(0.0, round(t_last * rate_hz) / rate_hz + 1e-9, 1.0 / rate_hz)
 
     cam_t = frame_times(scene.camera.rate_hz)
     lid_t = frame_times(scene.lidar.rate_hz)
@@ -80,6 +83,14 @@ def write_sensor_bag(sim: Simulator, rec: GnssRecording, path: Path) -> tuple[Pa
     events: list[tuple[float, int, int]] = [(float(t), 0, j) for j, t in enumerate(cam_t)]
     events += [(float(t), 1, j) for j, t in enumerate(lid_t)]
     events += [(float(imu.t_s[j]), 2, int(j)) for j in np.flatnonzero(imu_keep)]
+    rawx: list[tuple[int, Any]] = []
+    if scene.gnss.bag_rawx:  # the observations of obs.rnx (written before the bag) as u-blox raw messages
+        from ...gnss.rinex_obs import read_obs
+        from ..datasets.bag_gnss import rawx_messages
+
+        obs = read_obs(path.parent / "obs.rnx")
+        rawx = rawx_messages(obs)
+        events += [(float(obs.tow_s[j] - sim.tow0_s), 3, j) for j in range(obs.n_epochs)]
     events.sort()
     fields = [
         field_t(name="x", offset=0, datatype=7, count=1),
@@ -97,7 +108,15 @@ def write_sensor_bag(sim: Simulator, rec: GnssRecording, path: Path) -> tuple[Pa
             k: writer.add_connection(TOPICS[role][0], TOPICS[role][1], typestore=ts)
             for k, role in enumerate(("image", "points", "imu"))
         }
+        if rawx:
+            from ..datasets.ublox_msgs import DEFAULT_RAWX_TOPIC, RAWX_TYPE, ublox_typestore
+
+            ts_u = ublox_typestore()
+            conns[3] = writer.add_connection(DEFAULT_RAWX_TOPIC, RAWX_TYPE, typestore=ts_u)
         for t_rel, kind, j in events:
+            if kind == 3:
+                writer.write(conns[3], rawx[j][0], ts_u.serialize_ros1(rawx[j][1], RAWX_TYPE))
+                continue
             unix = float(gps_to_unix(rec.week, sim.tow0_s + t_rel)[0])
             stamp, ns = _stamp(types, unix)
             role = ("image", "points", "imu")[kind]

@@ -12,7 +12,6 @@ import pytest
 
 from skyfactor.errors import InputFileError
 from skyfactor.experiments.datasets import GnssConfig, GnssSource, load_dataset
-from skyfactor.experiments.datasets.bag_gnss import write_rawx_bag
 from skyfactor.experiments.datasets.ublox_msgs import DEFAULT_RAWX_TOPIC
 
 if TYPE_CHECKING:
@@ -88,27 +87,50 @@ def test_obs_and_a_bag_source_together_are_refused(tmp_path: Path) -> None:
         load_dataset(p)
 
 
-def test_a_simulated_drive_read_from_rinex_and_from_the_bag_gives_identical_results(
-    simulated_recording: SimulationResult, tmp_path: Path
-) -> None:
-    """The recording's RINEX (C/N0 at u-blox resolution, whole dB-Hz) and the same records as RxmRAWX messages
-    run through ``run_dataset`` with every method: the same solution on every epoch, bit for bit."""
-    from skyfactor.experiments.pipeline import PipelineSettings, parse_methods, run_dataset
-    from skyfactor.gnss.rinex_obs import read_obs, write_obs_data
+@pytest.fixture(scope="module")
+def rawx_recording(tmp_path_factory: pytest.TempPathFactory) -> SimulationResult:
+    """A 4-epoch canyon drive (64 px camera, coarse LiDAR, seed 3) whose sensor bag also carries the GNSS
+    observations as RxmRAWX (the scene option ``[gnss] bag_rawx``)."""
+    from skyfactor.experiments.simulation import load_scene, simulate
 
-    cfg = load_dataset(simulated_recording.files["dataset"])
-    src = read_obs(cfg.obs)
-    obs = {c: (np.round(v) if c[0] == "S" else v) for c, v in src.obs.items()}
-    rounded = dataclasses.replace(src, obs=obs)
-    rinex = tmp_path / "obs_ublox.rnx"
-    write_obs_data(rinex, rounded)
-    bag = write_rawx_bag(tmp_path / "gnss.bag", rounded)
-    from_rinex = dataclasses.replace(cfg, obs=rinex)
+    scene = load_scene("canyon-irregular")
+    scene = dataclasses.replace(
+        scene,
+        camera=dataclasses.replace(scene.camera, size_px=64),
+        lidar=dataclasses.replace(scene.lidar, azimuth_resolution_deg=6.0),
+        gnss=dataclasses.replace(scene.gnss, bag_rawx=True),
+    )
+    return simulate(scene, tmp_path_factory.mktemp("sim_rawx"), epochs=4, seed=3)
+
+
+def test_the_simulators_bag_carries_the_rinex_records(rawx_recording: SimulationResult) -> None:
+    from skyfactor.experiments.datasets.bag_gnss import read_rawx
+    from skyfactor.gnss.rinex_obs import read_obs
+
+    got = read_rawx(rawx_recording.files["bag"])
+    rinex = read_obs(rawx_recording.files["obs"])
+    assert got.data.warnings == () and got.n_messages == rinex.n_epochs == 4
+    np.testing.assert_array_equal(got.data.tow_s, rinex.tow_s)
+    assert got.data.sat.tolist() == rinex.sat.tolist()
+    for code, values in rinex.obs.items():
+        np.testing.assert_array_equal(got.data.obs[code], values, err_msg=code)
+
+
+def test_a_simulated_drive_read_from_rinex_and_from_the_bag_gives_identical_results(
+    rawx_recording: SimulationResult,
+) -> None:
+    """The simulator's RINEX and the RxmRAWX messages of its sensor bag run through ``run_dataset`` with every
+    method: the same solution on every epoch, bit for bit."""
+    from skyfactor.experiments.pipeline import PipelineSettings, parse_methods, run_dataset
+
+    cfg = load_dataset(rawx_recording.files["dataset"])
+    bag = rawx_recording.files["bag"]
     from_bag = dataclasses.replace(cfg, obs=bag, gnss=GnssConfig(GnssSource.BAG, bag, DEFAULT_RAWX_TOPIC))
     settings = PipelineSettings(methods=parse_methods("all"), progress=False)
-    a, b = run_dataset(from_rinex, settings), run_dataset(from_bag, settings)
+    a, b = run_dataset(cfg, settings), run_dataset(from_bag, settings)
     np.testing.assert_array_equal(a.table.tow_s, b.table.tow_s)
     np.testing.assert_array_equal(a.table.pr_m, b.table.pr_m)
+    np.testing.assert_array_equal(a.table.dop_hz, b.table.dop_hz)
     np.testing.assert_array_equal(a.table.cn0_dbhz, b.table.cn0_dbhz)
     assert list(a.results) == list(b.results) and len(a.results) == len(settings.methods)
     for name, ra in a.results.items():
