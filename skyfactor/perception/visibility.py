@@ -28,9 +28,10 @@ sky; :attr:`VisibilityCall.boundary_distance_rad` reports ``s`` that way.
 
 FOLIAGE: a satellite the rule calls NLOS whose pixel falls on vegetation is FOLIAGE (through a canopy:
 attenuated, not reflected) when the sky is what lies behind the canopy. Going up in elevation along the
-satellite's azimuth from its pixel in steps of ``foliage_step_rad``, the first sample that is not vegetation
-must be sky (a street tree seen against a tower hides the tower's facade: NLOS), or the canopy reaches the
-zenith. Vegetation comes from, in this order, a three-class mask (128 = vegetation, the datasets'
+satellite's azimuth from its pixel in steps of ``foliage_step_rad``, and left and right along its elevation
+(up to ``foliage_side_rad``), the first sample that is not vegetation must be sky each time (a street tree
+seen against a tower hides part of the tower's facade: NLOS), or the canopy goes on. Vegetation comes
+from, in this order, a three-class mask (128 = vegetation, the datasets'
 convention), a segmentation's ``vegetation_prob_work`` map (work resolution, the three-class segmenter's
 interface), or the excess-green colour cue ``ExG = (2 g - r - b) / (r + g + b)`` (Woebbecke et al. 1995) of a
 colour image at the work resolution. The confidence of a FOLIAGE call is the NLOS call's confidence (the
@@ -103,6 +104,12 @@ class VisibilitySettings:
     """Decide FOLIAGE where vegetation evidence exists (False: every obstacle is NLOS, as before the class)."""
     foliage_step_rad: float = math.radians(1.0)
     """Elevation step of the search for what lies behind a canopy [rad]."""
+    sky_above_min: float = 0.75
+    """The default rule's height-field test: a satellite on sky is LOS only if at least this fraction of the
+    samples above it (same azimuth, up to the zenith) is sky too, else NLOS (sky seen below an obstacle is a
+    reflection in glass or a window); 0 turns the test off."""
+    foliage_side_rad: float = math.radians(45.0)
+    """How far the search for what lies behind a canopy goes left and right of the satellite [rad on the sky]."""
     vegetation_exg_min: float = 0.08
     """Excess green ``(2 g - r - b) / (r + g + b)`` above which a pixel of a colour image is vegetation."""
     vegetation_min_grey: float = 12.0
@@ -315,6 +322,53 @@ def _sample_nearest(img: npt.NDArray[np.generic], xy: FloatArray, fill: float = 
     return out
 
 
+def _sky_above(
+    maps: _Maps,
+    camera: CameraModel,
+    el: FloatArray,
+    az: FloatArray,
+    heading_rad: float,
+    mount: CameraMount,
+    settings: VisibilitySettings,
+) -> FloatArray:
+    """(N,) fraction of sky among the samples above each direction up to the zenith (same azimuth, steps of
+    ``settings.foliage_step_rad``); vegetation samples count for neither side; 1 when none is left."""
+    step = settings.foliage_step_rad
+    k = np.arange(1, max(2, math.ceil((math.pi / 2) / step) + 1))
+    eg = el[:, None] + step * k[None, :]
+    valid = eg < math.pi / 2
+    eg = np.minimum(eg, math.pi / 2 - 1e-6)
+    ag = np.broadcast_to(az[:, None], eg.shape)
+    pix, _ = sky_direction_to_pixel(camera, eg.ravel(), ag.ravel(), heading_rad, mount)
+    w = maps.to_work(pix)
+    sky = (_sample_nearest(maps.sky.astype(np.float32), w) > 0.5).reshape(eg.shape)
+    counted = valid.copy()
+    if maps.has_vegetation:
+        counted &= ~(maps.vegetation_at(w, settings, smooth=False) >= 0.5).reshape(eg.shape)
+    n = counted.sum(axis=1)
+    return np.where(n > 0, (sky & counted).sum(axis=1) / np.maximum(n, 1), 1.0)
+
+
+def _first_beyond_canopy(
+    maps: _Maps,
+    camera: CameraModel,
+    eg: FloatArray,
+    ag: FloatArray,
+    heading_rad: float,
+    mount: CameraMount,
+    settings: VisibilitySettings,
+) -> npt.NDArray[np.bool_]:
+    """(S,) along each row of sample directions ``eg``, ``ag`` ``(S, K)``: the first sample off the vegetation
+    is sky, or every sample is vegetation (no evidence against it)."""
+    pix, _ = sky_direction_to_pixel(camera, eg.ravel(), ag.ravel(), heading_rad, mount)
+    w = maps.to_work(pix)
+    veg = (maps.vegetation_at(w, settings, smooth=False) >= 0.5).reshape(eg.shape)
+    sky = (_sample_nearest(maps.sky.astype(np.float32), w) > 0.5).reshape(eg.shape)
+    not_veg = ~veg
+    first = np.argmax(not_veg, axis=1)
+    return np.asarray(~not_veg.any(axis=1) | sky[np.arange(eg.shape[0]), first])
+
+
 def _foliage(
     maps: _Maps,
     camera: CameraModel,
@@ -326,7 +380,8 @@ def _foliage(
     settings: VisibilitySettings,
 ) -> tuple[npt.NDArray[np.bool_], FloatArray]:
     """FOLIAGE flags of N obstructed satellites (work coordinates ``wxy``) and the vegetation probability at
-    their pixels: on vegetation, and the first non-vegetation sample above them (same azimuth) is sky."""
+    their pixels: on vegetation, and the first sample off the canopy is sky going up (same azimuth) and going
+    left and right (same elevation): the sky continues behind the canopy."""
     p_veg = maps.vegetation_at(wxy, settings)
     on_veg = p_veg >= 0.5
     fol = np.zeros(el.shape, dtype=bool)
@@ -335,16 +390,18 @@ def _foliage(
     sel = np.flatnonzero(on_veg)
     step = settings.foliage_step_rad
     k = np.arange(1, max(2, math.ceil((math.pi / 2) / step) + 1))
-    eg = np.minimum(el[sel, None] + step * k[None, :], math.pi / 2 - 1e-6)  # (S, K) up to the zenith
-    ag = np.broadcast_to(az[sel, None], eg.shape)
-    pix, _ = sky_direction_to_pixel(camera, eg.ravel(), ag.ravel(), heading_rad, mount)
-    w = maps.to_work(pix)
-    veg = (maps.vegetation_at(w, settings, smooth=False) >= 0.5).reshape(eg.shape)
-    sky = (_sample_nearest(maps.sky.astype(np.float32), w) > 0.5).reshape(eg.shape)
-    not_veg = ~veg
-    first = np.argmax(not_veg, axis=1)
-    reaches_zenith = ~not_veg.any(axis=1)
-    fol[sel] = reaches_zenith | sky[np.arange(sel.size), first]
+    up = np.minimum(el[sel, None] + step * k[None, :], math.pi / 2 - 1e-6)  # (S, K) up to the zenith
+    ok = _first_beyond_canopy(
+        maps, camera, up, np.broadcast_to(az[sel, None], up.shape), heading_rad, mount, settings
+    )
+    d_az = step / np.maximum(np.cos(el[sel]), 0.05)  # the same angle on the sky as the elevation step
+    n_side = max(2, math.ceil(settings.foliage_side_rad / step))
+    ks = np.arange(1, n_side + 1)
+    e_side = np.broadcast_to(el[sel, None], (sel.size, n_side))
+    for sign in (1.0, -1.0):
+        a_side = az[sel, None] + sign * d_az[:, None] * ks[None, :]
+        ok &= _first_beyond_canopy(maps, camera, e_side, a_side, heading_rad, mount, settings)
+    fol[sel] = ok
     return fol, p_veg
 
 
@@ -462,8 +519,18 @@ def classify_satellites(
         # distance to the boundary that would flip the decided class
         dist = np.where(nlos, -s_px, s_px)
         p = _phi(dist / sigma)
+        conf_ok = np.clip(0.5 + (p - 0.5) * np.clip(clean, 0.0, 1.0), 0.0, 1.0)
+        if m is VisibilityMethod.DEFAULT and settings.sky_above_min > 0.0 and np.any(~nlos):
+            # buildings are a height field: sky with obstacles above it is a reflection (a window, glass)
+            cand = np.flatnonzero(~nlos)
+            frac = _sky_above(maps, camera, el[ok][cand], az[ok][cand], heading_rad, mount, settings)
+            flip = frac < settings.sky_above_min
+            nlos = nlos.copy()
+            nlos[cand[flip]] = True
+            conf_ok[cand[flip]] = 0.5 + 0.4 * (1.0 - frac[flip] / settings.sky_above_min)
+            conf_ok[cand[~flip]] = np.minimum(conf_ok[cand[~flip]], 0.5 + 0.5 * frac[~flip])
         cls[ok] = np.where(nlos, Visibility.NLOS, Visibility.LOS)
-        conf[ok] = np.clip(0.5 + (p - 0.5) * np.clip(clean, 0.0, 1.0), 0.0, 1.0)
+        conf[ok] = conf_ok
         if settings.foliage and maps.has_vegetation and np.any(nlos):
             idx = np.flatnonzero(ok)[nlos]
             fol, p_veg = _foliage(maps, camera, el[idx], az[idx], wxy[nlos], heading_rad, mount, settings)

@@ -109,3 +109,22 @@ def test_mid_grey_mask_values_are_vegetation_not_sky(value: int) -> None:
     assert call.classes == [Visibility.FOLIAGE]
     assert classify_satellites(m, DEFAULT_CAMERA, [math.radians(60.0)], [0.0], 0.0,
                                settings=VisibilitySettings(foliage=False)).classes == [Visibility.NLOS]  # fmt: skip
+
+
+def test_sky_below_an_obstacle_is_a_reflection() -> None:
+    """The height-field test: a patch of 'sky' in a wall (a window mirroring the sky) with wall above it."""
+    yy, xx = np.mgrid[0:N, 0:N]
+    m = np.where(np.hypot(xx - C, yy - C) <= 512, 255, 0).astype(np.uint8)
+    m[:, :400] = 0
+    m[np.hypot(xx - (C - 300), yy - C) <= 30] = 255  # the reflection, 300 px west of the centre
+    el = np.array([_el_for_radius(300)])
+    az = np.radians([270.0])
+    call = classify_satellites(m, DEFAULT_CAMERA, el, az, 0.0)
+    assert call.classes == [Visibility.NLOS] and 0.5 <= call.confidence[0] < 0.9
+    plain = classify_satellites(
+        m, DEFAULT_CAMERA, el, az, 0.0, settings=VisibilitySettings(sky_above_min=0.0)
+    )
+    assert plain.classes == [Visibility.LOS]
+    # real sky with sky above it stays LOS at full confidence
+    east = classify_satellites(m, DEFAULT_CAMERA, el, np.radians([90.0]), 0.0)
+    assert east.classes == [Visibility.LOS] and east.confidence[0] > 0.99
