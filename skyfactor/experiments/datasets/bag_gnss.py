@@ -31,6 +31,7 @@ a bag without any message on it raise :class:`~skyfactor.errors.InputFileError`.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import math
 import struct
@@ -140,6 +141,8 @@ class RawxRead:
     """Measurements and observables left out, in message order."""
     clock_resets: tuple[int, ...]
     """1-based message positions whose ``recStat`` flags a receiver clock reset (a millisecond jump)."""
+    decoder: str = "numpy"
+    """How the messages were decoded: ``numpy`` (the layout compiled from the definition) or ``rosbags``."""
 
 
 def _where(bag: Path, topic: str, k: int, week: int | None, tow: float | None) -> str:
@@ -518,7 +521,7 @@ def read_rawx(
         ts = reader.typestore if RAWX_TYPE in reader.typestore.fielddefs else ublox_typestore(is2)
         source = ((t_ns, raw) for _c, t_ns, raw in reader.messages(connections=conns))
     try:
-        heads, log_ns, meas_arr, counts, undecodable, k = _decode_all(
+        heads, log_ns, meas_arr, counts, undecodable, k, used_fast = _decode_all(
             path, topic, ts, is2, source, fast, notes
         )
     finally:
@@ -527,7 +530,8 @@ def read_rawx(
     if k == 0:
         raise InputFileError(path, f"no messages on topic {topic}; nothing to read")
     msg_of_row = np.repeat(np.arange(len(heads), dtype=np.int64), counts)
-    return _assemble(path, topic, heads, log_ns, meas_arr, msg_of_row, undecodable, notes, keep_sys)
+    out = _assemble(path, topic, heads, log_ns, meas_arr, msg_of_row, undecodable, notes, keep_sys)
+    return out if used_fast else dataclasses.replace(out, decoder="rosbags")
 
 
 def _open_error(path: Path) -> InputFileError:
@@ -547,9 +551,16 @@ def _decode_all(
     fast: bool,
     notes: list[str],
 ) -> tuple[
-    list[tuple[float, int, int, int]], list[int], npt.NDArray[Any], list[int], list[tuple[int, int, str]], int
+    list[tuple[float, int, int, int]],
+    list[int],
+    npt.NDArray[Any],
+    list[int],
+    list[tuple[int, int, str]],
+    int,
+    bool,
 ]:
-    """Decode every message: (heads, log times, measurements, counts per message, undecodable, messages seen)."""
+    """Decode every message: (heads, log times, measurements, counts per message, undecodable, messages seen,
+    whether the numpy decoder was used)."""
     deser = ts.deserialize_cdr if is2 else ts.deserialize_ros1
     msg_cls = ts.types[RAWX_TYPE]
     names = {k: _field(msg_cls, v, RAWX_TYPE) for k, v in RAWX_FIELD_NAMES.items()}
@@ -611,7 +622,7 @@ def _decode_all(
             meas_arr[name] = packed[name]
     else:
         meas_arr = np.array(rows, dtype=MEAS_DTYPE) if rows else np.zeros(0, dtype=MEAS_DTYPE)
-    return heads, log_ns, meas_arr, counts, undecodable, k
+    return heads, log_ns, meas_arr, counts, undecodable, k, use_fast
 
 
 def _assemble(
@@ -1102,9 +1113,11 @@ def write_rawx_messages(
     topic: str = DEFAULT_RAWX_TOPIC,
     *,
     ros2: bool = False,
+    mcap: bool = False,
     extra: Sequence[tuple[int, str, str, bytes]] = (),
 ) -> Path:
-    """Write RxmRAWX messages (log time [ns], message) to a ROS1 bag file, or a new ROS2 bag folder (``ros2``).
+    """Write RxmRAWX messages (log time [ns], message) to a ROS1 bag file, or a new ROS2 bag folder (``ros2``;
+    SQLite storage, or MCAP with ``mcap``, which stores the message definitions in the bag).
 
     ``extra``: more (log time [ns], topic, message type, serialised bytes) messages, of types of the standard
     store (tests: a wrong type on the topic, other sensors).
@@ -1116,7 +1129,10 @@ def write_rawx_messages(
 
         if p.exists():
             raise FileExistsError(f"{p}: exists; a ROS2 bag is written into a new folder")
-        with Writer2(p, version=8) as w2:
+        from rosbags.rosbag2 import StoragePlugin
+
+        plugin = StoragePlugin.MCAP if mcap else StoragePlugin.SQLITE3
+        with Writer2(p, version=8, storage_plugin=plugin) as w2:
             conn = w2.add_connection(topic, RAWX_TYPE, typestore=ts)
             others = {(t, mt): w2.add_connection(t, mt, typestore=ts) for _, t, mt, _ in extra}
             for t_ns, msg in messages:
@@ -1139,7 +1155,13 @@ def write_rawx_messages(
 
 
 def write_rawx_bag(
-    path: str | Path, data: ObsData, topic: str = DEFAULT_RAWX_TOPIC, *, ros2: bool = False
+    path: str | Path,
+    data: ObsData,
+    topic: str = DEFAULT_RAWX_TOPIC,
+    *,
+    ros2: bool = False,
+    mcap: bool = False,
 ) -> Path:
-    """Write the records of ``data`` as RxmRAWX messages, one per epoch (:func:`rawx_messages`), to a bag."""
-    return write_rawx_messages(path, rawx_messages(data, ros2=ros2), topic, ros2=ros2)
+    """Write the records of ``data`` as RxmRAWX messages, one per epoch (:func:`rawx_messages`), to a bag
+    (ROS1 file; ``ros2``: a ROS2 folder, MCAP storage with ``mcap``)."""
+    return write_rawx_messages(path, rawx_messages(data, ros2=ros2), topic, ros2=ros2, mcap=mcap)

@@ -52,11 +52,13 @@ def test_every_signal_code_maps_back_to_a_signal_id() -> None:
     assert sat_id("R", 255) is None
 
 
-@pytest.mark.parametrize("ros2", [False, True], ids=["ros1", "ros2"])
+@pytest.mark.parametrize(
+    ("ros2", "mcap"), [(False, False), (True, False), (True, True)], ids=["ros1", "ros2", "mcap"]
+)
 @pytest.mark.parametrize("fast", [True, False], ids=["numpy", "rosbags"])
-def test_records_round_trip_through_a_bag(tmp_path: Path, ros2: bool, fast: bool) -> None:
+def test_records_round_trip_through_a_bag(tmp_path: Path, ros2: bool, mcap: bool, fast: bool) -> None:
     src = small_obs()
-    bag = write_rawx_bag(tmp_path / ("b" if ros2 else "b.bag"), src, ros2=ros2)
+    bag = write_rawx_bag(tmp_path / ("b" if ros2 else "b.bag"), src, ros2=ros2, mcap=mcap)
     got = read_rawx(bag, fast=fast)
     assert_same_records(got.data, src)
     assert got.data.header.glonass_slots == SLOTS
@@ -64,6 +66,7 @@ def test_records_round_trip_through_a_bag(tmp_path: Path, ros2: bool, fast: bool
     assert got.dropped == ()
     assert got.data.warnings == ()
     assert got.n_messages == len(TOWS)
+    assert got.decoder == ("numpy" if fast else "rosbags")
 
 
 def test_both_decoders_agree_on_a_forks_definition_with_a_header(tmp_path: Path) -> None:
@@ -102,6 +105,7 @@ def test_both_decoders_agree_on_a_forks_definition_with_a_header(tmp_path: Path)
             )  # fmt: skip
             w.write(conn, t_ns, ts.serialize_ros1(out, RAWX_TYPE))
     fast, slow = read_rawx(bag, "/gnss/rawx"), read_rawx(bag, "/gnss/rawx", fast=False)
+    assert (fast.decoder, slow.decoder) == ("numpy", "rosbags")
     assert_same_records(fast.data, src)
     assert_same_records(slow.data, src)
 
