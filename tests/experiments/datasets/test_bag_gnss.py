@@ -345,3 +345,13 @@ def test_receiver_clock_resets_are_counted_and_the_records_kept(tmp_path: Path) 
     assert any(
         "1 message(s) flag a receiver clock reset" in w and "first: message 3" in w for w in got.data.warnings
     )
+
+
+def test_a_week_rollover_keeps_the_epochs_in_order_and_the_locks(tmp_path: Path) -> None:
+    src = small_obs()
+    tow = np.array([604798.997, 604799.997, 0.998, 1.997])
+    week = np.array([2051, 2051, 2052, 2052])
+    rolled = dataclasses.replace(src, week=week, tow_s=tow)
+    got = read_rawx(write_rawx_bag(tmp_path / "w.bag", rolled))
+    assert got.data.warnings == () and got.data.unreadable == ()
+    assert_same_records(got.data, rolled)
