@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -54,12 +53,13 @@ def test_topics_counts_and_stamps(short_bag: tuple[Simulator, GnssRecording, Pat
     assert types == {topic: msgtype for topic, msgtype in TOPICS.values()}
     assert frames == {TOPICS[role][0]: {FRAMES[role]} for role in TOPICS}
     span_s = float(rec.t_rel_s[-1])
-    assert len(stamps[TOPICS["image"][0]]) == math.floor(span_s * scene.camera.rate_hz) + 1
-    assert len(stamps[TOPICS["points"][0]]) == math.floor(span_s * scene.lidar.rate_hz) + 1
+    assert len(stamps[TOPICS["image"][0]]) == round(span_s * scene.camera.rate_hz) + 1
+    assert len(stamps[TOPICS["points"][0]]) == round(span_s * scene.lidar.rate_hz) + 1
     n_imu = len(stamps[TOPICS["imu"][0]])
     assert abs(n_imu - (span_s + 1.0) * scene.imu.rate_hz) <= 1  # the IMU runs to the end of the last second
-    # stamps are UTC unix time of the GNSS epochs (GPST minus the leap seconds), in order
-    first = float(gps_to_unix(rec.week, rec.tow_s[0])[0])
+    # stamps are UTC unix time (GPST minus the leap seconds) of the sensors' own frame times, whole periods
+    # from the start of the recording (the GNSS epochs may be stamped a few ms off them), in order
+    first = float(gps_to_unix(rec.week, sim.tow0_s)[0])
     cam_s = np.array(stamps[TOPICS["image"][0]]) / 1e9
     np.testing.assert_allclose(cam_s, first + np.arange(cam_s.size) / scene.camera.rate_hz, rtol=0, atol=1e-6)
     for topic, ns in stamps.items():
@@ -77,8 +77,12 @@ def test_the_dataset_reader_matches_every_epoch(
     with SensorBag(cfg, week, rec.tow_s) as bag:
         ix = bag.index
         assert ix.image_status == ix.scan_status == ix.heading_status == (FrameStatus.OK,) * EPOCHS
-        np.testing.assert_allclose(ix.image_dt_s, 0.0, atol=1e-6)
-        np.testing.assert_allclose(ix.scan_dt_s, 0.0, atol=1e-6)
+        # each epoch's frame is the one of the sensors' whole second; the epoch stamps are off it by the
+        # receiver's stamp offset (canyon scenes: -3..+1 ms, as the Hong Kong u-blox)
+        offset_s = rec.tow_s - sim.tow0_s - np.round(rec.tow_s - sim.tow0_s)
+        np.testing.assert_allclose(ix.image_dt_s, -offset_s, atol=1e-5)
+        np.testing.assert_allclose(ix.scan_dt_s, -offset_s, atol=1e-5)
+        assert np.all(np.abs(offset_s) <= 0.003 + 1e-9)
         # the AHRS heading is the drive's heading plus the IMU's constant bias (3 deg, of a random sign) and
         # its noise (0.5 deg)
         truth = sim.trajectory.at(np.asarray(rec.t_rel_s)).heading_rad
