@@ -193,8 +193,11 @@ class InsSettings:
     """Compensate the earth's rotation (GTSAM's Coriolis term with the earth rate in the local frame)."""
     imu_time_offset_s: float = 0.0
     """Added to every IMU stamp before it is matched to the GNSS epochs [s]."""
-    kernel: RobustKernel = RobustKernel.CAUCHY
-    """Robust kernel on every pseudorange factor."""
+    kernel: RobustKernel = RobustKernel.NONE
+    """Robust kernel on every pseudorange factor. Default none (Gaussian): in street canyons most residuals
+    are NLOS biases, not rare outliers, and a redescending kernel started from a biased WLS fix keeps the
+    wrong satellites (development seed 101 of canyon-regular: Cauchy 27.8 m, Huber 19.2 m, none 13.6 m mean
+    2D); the IMU carries the trajectory through the measurements it would have rejected."""
     kernel_param: float | None = None
     """Pseudorange kernel parameter (None: the graph estimator's default)."""
     doppler: bool = True
