@@ -70,7 +70,8 @@ def _imu_noise(sim: Simulator) -> dict[str, float]:
 
 
 def write_dataset_toml(sim: Simulator, out_dir: Path, files: dict[str, Path]) -> Path:
-    """Write ``out_dir/dataset.toml`` describing the recording; returns its path."""
+    """Write ``out_dir/dataset.toml`` describing the recording; returns its path. With the scene's
+    ``[gnss] bag_rawx`` also ``dataset_rawx.toml``: the same, the observations read from the bag's RxmRAWX."""
     scene = sim.scene
 
     def rel(role: str) -> str:
@@ -133,4 +134,10 @@ def write_dataset_toml(sim: Simulator, out_dir: Path, files: dict[str, Path]) ->
     )
     path = out_dir / "dataset.toml"
     path.write_text("\n".join(lines))
+    if "bag" in files and scene.gnss.bag_rawx:  # the same recording with the observations read from the bag
+        obs_line = f"obs = {_val(rel('obs'))}"
+        gnss = _table("gnss", {"source": "bag", "bag": rel("bag"), "topic": "/ublox/rxmraw"})
+        at = lines.index("[truth]")
+        rawx = [ln for ln in lines[:at] if ln != obs_line] + gnss + lines[at:]
+        (out_dir / "dataset_rawx.toml").write_text("\n".join(rawx))
     return path

@@ -119,13 +119,14 @@ def test_the_simulators_bag_carries_the_rinex_records(rawx_recording: Simulation
 def test_a_simulated_drive_read_from_rinex_and_from_the_bag_gives_identical_results(
     rawx_recording: SimulationResult,
 ) -> None:
-    """The simulator's RINEX and the RxmRAWX messages of its sensor bag run through ``run_dataset`` with every
-    method: the same solution on every epoch, bit for bit."""
+    """The simulator's ``dataset.toml`` (RINEX) and ``dataset_rawx.toml`` (the RxmRAWX messages of its sensor
+    bag) run through ``run_dataset`` with every method: the same solution on every epoch, bit for bit."""
     from skyfactor.experiments.pipeline import PipelineSettings, parse_methods, run_dataset
 
     cfg = load_dataset(rawx_recording.files["dataset"])
-    bag = rawx_recording.files["bag"]
-    from_bag = dataclasses.replace(cfg, obs=bag, gnss=GnssConfig(GnssSource.BAG, bag, DEFAULT_RAWX_TOPIC))
+    from_bag = load_dataset(rawx_recording.files["dataset"].with_name("dataset_rawx.toml"))
+    assert from_bag.gnss == GnssConfig(GnssSource.BAG, rawx_recording.files["bag"], DEFAULT_RAWX_TOPIC)
+    assert from_bag.obs == rawx_recording.files["bag"] and cfg.gnss.source is GnssSource.RINEX
     settings = PipelineSettings(methods=parse_methods("all"), progress=False)
     a, b = run_dataset(cfg, settings), run_dataset(from_bag, settings)
     np.testing.assert_array_equal(a.table.tow_s, b.table.tow_s)
