@@ -1,8 +1,9 @@
 """Benchmark: the GNSS/INS window (``ins``) against the GNSS-only window with AHRS heading (``window``).
 
 Simulated canyons (fresh seeds, never the ones the defaults were chosen on): the simulator's GNSS written as
-RINEX and read back through the loaders, its 100 Hz IMU and AHRS taken from the simulator directly (no
-images are rendered). Both methods get the same AHRS heading with its bias removed against the Doppler
+RINEX and read back through the loaders, its 100 Hz IMU (the MTi-10-class MEMS error model of
+:mod:`skyfactor.experiments.simulation.imu`) and AHRS taken from the simulator directly (no images are
+rendered). Both methods get the same AHRS heading with its bias removed against the Doppler
 course (:func:`skyfactor.experiments.pipeline.heading.aligned_heading`, as ``skyfactor run`` does without a
 camera). No camera / LiDAR: GNSS-only pseudoranges for both.
 
@@ -48,18 +49,18 @@ class Case:
     speed_mps: np.ndarray
 
 
-def make_case(scene_name: str, seed: int, epochs: int, tmp: Path) -> Case:
+def make_case(scene_name: str, seed: int, epochs: int, tmp: Path, mems: bool = True) -> Case:
     from skyfactor.estimation.ins import ImuData
     from skyfactor.estimation.window import HeadingInput
-    from skyfactor.estimation.wls import WlsSettings
+    from skyfactor.estimation.wls import WlsSettings, solve_wls
     from skyfactor.experiments.pipeline.heading import aligned_heading
     from skyfactor.experiments.simulation.recording import write_gnss_files
     from skyfactor.experiments.simulation.scene import load_scene
     from skyfactor.experiments.simulation.simulator import Simulator
     from skyfactor.experiments.spp import load_rinex
-    from skyfactor.estimation.wls import solve_wls
 
     scene = load_scene(scene_name)
+    scene = replace(scene, imu=replace(scene.imu, mems=mems))
     sim = Simulator(scene, epochs, seed)
     rec = sim.run_gnss()
     out = tmp / f"{scene_name}-{seed}"
