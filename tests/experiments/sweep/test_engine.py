@@ -191,3 +191,40 @@ def test_skyfactor_report_rebuilds_the_sweep_report(
     assert printed == (out / "report.md").read_text() and printed.startswith("# Sweep small")
     assert "## Win / tie / loss against wls across recordings" in printed
     assert (out / "summary.csv").read_text() == summary  # the same numbers from the same cell folders
+
+
+def test_a_killed_pool_worker_is_replaced_and_every_cell_finishes(
+    pool_sweep: tuple[Path, Path], tmp_path: Path
+) -> None:
+    import threading
+
+    _, out_pool = pool_sweep
+    man = json.loads((out_pool / "sweep.json").read_text())
+    dataset = out_pool / man["simulations"][1]["folder"] / "dataset.toml"
+    sweep = tmp_path / "worker.toml"
+    sweep.write_text(
+        f'[sweep]\nmethods = ["wls", "wls-fde"]\nresamples = 200\n\n[[recordings]]\ndataset = "{dataset}"\n'
+        '\n[settings]\n"wls.elev_mask_deg" = [5.0, 10.0, 15.0]\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    engine = PoolEngine(1)
+    pids = list(engine._pool._processes)  # the worker this test's pool started
+    killed: list[int] = []
+
+    def kill_after_first_cell() -> None:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and not list(out.glob("cells/*/cell.json")):
+            time.sleep(0.02)
+        os.kill(pids[0], signal.SIGKILL)
+        killed.append(pids[0])
+
+    killer = threading.Thread(target=kill_after_first_cell)
+    killer.start()
+    try:
+        run = run_sweep(load_sweep(sweep), out, engine, progress=False)
+    finally:
+        killer.join()
+        engine.close()
+    assert killed and engine._restarts == 1 and run.failed == {}  # the pool was restarted once
+    assert len(list(out.glob("cells/*/cell.json"))) == 6 and not list(out.rglob(".partial-*"))
