@@ -11,7 +11,7 @@ The machine may be shared: wall-time ratios then understate the speed-up; the CP
 there was, and ``speedup_cpu_bound`` = (1-worker wall) / (2-worker wall) is to be read with the load
 average printed beside it.
 
-    python benchmarks/bench_sweep.py [--repeats 3] [--epochs 150] [--json OUT.json]
+    python benchmarks/bench_sweep.py [--repeats 3] [--epochs 100] [--json OUT.json]
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ SWEEP = """
 [sweep]
 name = "bench"
 methods = ["fg", "fg-huber"]
+baseline = "fg"
 resamples = 500
 
 [[recordings]]
@@ -74,7 +75,7 @@ def _one(sweep: Path, out: Path, workers: int) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--epochs", type=int, default=150)
+    ap.add_argument("--epochs", type=int, default=100)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
@@ -85,7 +86,10 @@ def main() -> None:
         runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
         for k in range(args.repeats):
             for workers in (1, 2):  # interleaved, so both see the same load
-                runs[workers].append(_one(sweep, root / f"out-{workers}-{k}", workers))
+                r = _one(sweep, root / f"out-{workers}-{k}", workers)
+                runs[workers].append(r)
+                print(f"run {k + 1}/{args.repeats}, {workers} worker(s): " + ", ".join(f"{n} {v:.2f}" for n, v in r.items()),
+                      flush=True)  # fmt: skip
     med = {w: {key: statistics.median(r[key] for r in rs) for key in rs[0]} for w, rs in runs.items()}
     overhead = (med[1]["wall_s"] - med[1]["cells_wall_s"]) / 8
     result = {
