@@ -88,8 +88,8 @@ def main() -> None:
             for workers in (1, 2):  # interleaved, so both see the same load
                 r = _one(sweep, root / f"out-{workers}-{k}", workers)
                 runs[workers].append(r)
-                print(f"run {k + 1}/{args.repeats}, {workers} worker(s): " + ", ".join(f"{n} {v:.2f}" for n, v in r.items()),
-                      flush=True)  # fmt: skip
+                figures = ", ".join(f"{n} {v:.2f}" for n, v in r.items())
+                print(f"run {k + 1}/{args.repeats}, {workers} worker(s): {figures}", flush=True)
     med = {w: {key: statistics.median(r[key] for r in rs) for key in rs[0]} for w, rs in runs.items()}
     overhead = (med[1]["wall_s"] - med[1]["cells_wall_s"]) / 8
     result = {
