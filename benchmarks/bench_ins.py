@@ -12,8 +12,8 @@ Modes:
 - ``accuracy``: mean 2D error of ``ins`` and ``window`` per scene and seed, availability, their ratio
   (target: ``ins`` <= 0.6 x ``window``, 100 % availability);
 - ``outage``: a GNSS outage of ``--outage-s`` seconds cut into the recording while the car moves (records
-  removed, epochs kept): horizontal error at the end of the outage and the reported 95 % horizontal bound
-  (target: <= 10 m and inside the bound);
+  removed, epochs kept), on ``--scenes`` (open sky and the canyons): horizontal error at the end of the
+  outage and the reported 95 % horizontal bound (target: <= 10 m and inside the bound);
 - ``speed``: GNSS epochs per second of ``run_ins`` end to end on 300 epochs with 100 Hz IMU (median of
   ``--runs`` runs, wall clock and CPU time; the machine is shared, so the figures are under load).
 
@@ -151,7 +151,7 @@ def outage(args: argparse.Namespace) -> int:
     from skyfactor.gnss.epoch import MeasurementTable
 
     with tempfile.TemporaryDirectory() as tmp:
-        for scene in SCENES:
+        for scene in args.scenes:
             for seed in args.seeds:
                 case = make_case(scene, seed, args.epochs, Path(tmp))
                 tab = case.table
@@ -218,6 +218,12 @@ def main() -> int:
     ap.add_argument("--epochs", type=int, default=300)
     ap.add_argument("--outage-s", type=float, default=20.0)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument(
+        "--scenes",
+        type=lambda s: s.split(","),
+        default=["open-sky", *SCENES],
+        help="scenes of the outage mode (default: open-sky and both canyons)",
+    )
     args = ap.parse_args()
     return {"accuracy": accuracy, "outage": outage, "speed": speed}[args.mode](args)
 
