@@ -33,6 +33,7 @@ Epoch handling, every input epoch gets a row:
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,6 +54,7 @@ from .inputs import estimator_records, last_solved_index
 from .integrity import RCOND_MIN, normal_rcond
 from .nlos import UncorrectedNlos, corrected_nlos
 from .records import evaluate_records
+from .self_tuning import NoiseTuning, correlation_inflation, tune_noise
 from .solution import EpochStatus, Estimator, Solution
 from .wls import WlsSettings, batched_dops, chi2_threshold, history_checked, solve_wls
 
@@ -60,6 +62,7 @@ __all__ = [
     "HeadingInput",
     "PerceptionInput",
     "SmootherKind",
+    "WindowCovariance",
     "WindowOutput",
     "WindowResult",
     "WindowSettings",
@@ -88,6 +91,20 @@ class WindowOutput(enum.Enum):
     """The estimate when the epoch was the newest state (causal, real time)."""
     SMOOTHED = "smoothed"
     """The last estimate before the state left the window (fixed-lag smoothed, ``lag_s`` of delay)."""
+
+
+class WindowCovariance(enum.Enum):
+    """The position covariance the window reports."""
+
+    SMOOTHER = "smoother"
+    """The smoother's marginal as it is: every pseudorange error taken as white and independent (too small
+    where errors persist: urban multipath, broadcast orbits and ionosphere)."""
+    CORRELATED = "correlated"
+    """The marginal ``P`` scaled for the recording's own noise level and error correlation:
+    ``s^2 (1 + rho beta) / (1 - rho beta) P`` with ``s^2`` the WLS a-posteriori variance factor, ``rho =
+    exp(-dt / tau)`` the residuals' correlation over the time step and ``beta = 1 - 1 / N`` the memory of the
+    window, ``N = tr(P_wls) / tr(P)`` the number of epochs' worth of information it holds (the variance of an
+    AR(1) error through an exponential-memory average, :mod:`skyfactor.estimation.self_tuning`)."""
 
 
 @dataclass(frozen=True)
@@ -145,6 +162,16 @@ class WindowSettings:
     """iSAM2 relinearises a variable when its update exceeds this (m, m/s)."""
     extra_iterations: int = 0
     """Additional smoother updates (iterations) per epoch beyond the one that adds the epoch."""
+    pr_variance_factor: float | None = 1.0
+    """Multiplier of the weighting template's pseudorange variances in the factors; ``None``: the recording's own
+    a-posteriori variance factor of its WLS fit (:func:`skyfactor.estimation.self_tuning.variance_factor`)."""
+    pr_correlation_time_s: float | None = 0.0
+    """Correlation time of pseudorange errors in the factors [s]: a pseudorange ``dt`` after the previous state
+    has its variance inflated by ``(1 + rho) / (1 - rho)``, ``rho = exp(-dt / tau)``, its kernel threshold in
+    metres kept; ``None``: estimated from the recording's WLS residuals; 0: white errors (no inflation). Off by
+    default: measured on Hong Kong 2019 it costs accuracy (README)."""
+    covariance: WindowCovariance = field(default_factory=lambda: WindowCovariance.CORRELATED)
+    """How the reported position covariance is obtained from the smoother's marginal."""
 
     def __post_init__(self) -> None:
         for name in ("lag_s", "doppler_sigma_mps", "q_horizontal_m2ps3", "q_vertical_m2ps3", "q_clock_m2ps",
@@ -154,12 +181,22 @@ class WindowSettings:
             value = getattr(self, name)
             if not value > 0.0:
                 raise ConfigError(f"window setting {name} must be > 0, got {value}")
-        for name in ("smoother", "output", "kernel", "doppler_kernel"):
-            want = {"smoother": SmootherKind, "output": WindowOutput}.get(name, RobustKernel)
+        for name in ("smoother", "output", "kernel", "doppler_kernel", "covariance"):
+            want = {"smoother": SmootherKind, "output": WindowOutput, "covariance": WindowCovariance}.get(
+                name, RobustKernel
+            )
             if not isinstance(getattr(self, name), want):
                 raise ConfigError(
                     f"window setting {name} must be a {want.__name__}, got {getattr(self, name)!r}"
                 )
+        for name in ("pr_variance_factor", "pr_correlation_time_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value >= 0.0):
+                raise ConfigError(
+                    f"window setting {name} must be >= 0 and finite (or None: self-tuned), got {value}"
+                )
+        if self.pr_variance_factor == 0.0:
+            raise ConfigError("window setting pr_variance_factor must be > 0 (or None: self-tuned), got 0.0")
         if self.extra_iterations < 0:
             raise ConfigError(f"window setting extra_iterations must be >= 0, got {self.extra_iterations}")
 
@@ -222,6 +259,8 @@ class WindowResult:
     """(E,) receiver clock drift [m/s] (NaN where not solved)."""
     heading_used: npt.NDArray[np.bool_]
     """(E,) a heading factor was added at the epoch."""
+    noise: NoiseTuning | None = None
+    """The pseudorange noise parameters the recording's WLS residuals gave (``None`` when both were set)."""
 
 
 def solve_window(
@@ -327,6 +366,19 @@ def run_window(
         use &= ~corr.exclude
         pr = pr - corr.pr_offset_m
         var = corr.var_m2
+    need = settings.pr_variance_factor is None or settings.pr_correlation_time_s is None
+    tuning = (
+        _noise_tuning(table, wls, sys_col)
+        if need or settings.covariance is WindowCovariance.CORRELATED
+        else None
+    )
+    s2 = settings.pr_variance_factor
+    if s2 is None:
+        s2 = tuning.variance_factor if tuning is not None else 1.0
+    tau_s = settings.pr_correlation_time_s
+    if tau_s is None:
+        tau_s = tuning.correlation_time_s if tuning is not None else 0.0
+    var = var * s2
     sigma = np.sqrt(np.where(use, var, 1.0))
     rr_mps = range_rate_from_doppler_mps(table.dop_hz, table.freq_hz)
     dop_ok = (
@@ -339,13 +391,14 @@ def run_window(
     v_sv, ddts = inputs.v_sv_ecef_mps, inputs.ddt_sv_sps
 
     pr_kernel = None
+    pr_kernel_k = 0.0
     if settings.kernel is not RobustKernel.NONE:
-        k = (
+        pr_kernel_k = (
             settings.kernel_param
             if settings.kernel_param is not None
             else DEFAULT_KERNEL_PARAM[settings.kernel]
         )
-        pr_kernel = m_estimator(settings.kernel, k)
+        pr_kernel = m_estimator(settings.kernel, pr_kernel_k)
     dop_kernel = None
     if settings.doppler_kernel is not RobustKernel.NONE:
         k = (
@@ -387,6 +440,7 @@ def run_window(
     ] = []  # (epoch, ..., clock keys) of states in the window
     clk_keys_of: dict[int, dict[int, int]] = {}
     smoothed = settings.output is WindowOutput.SMOOTHED
+    n_info = 1.0  # epochs' worth of information the window holds (the last one measured)
 
     for i in range(n_ep):
         a, b = int(table.epoch_start[i]), int(table.epoch_start[i + 1])
@@ -455,7 +509,15 @@ def run_window(
         for key in (xk, vk, dk):
             stamps.insert((key, t_rel))
 
-        for f in block.factors(xk, [keys_now[c] for c in cols.tolist()], _noise(sigma[rows], pr_kernel)):
+        # Time-correlated errors: the information, not the outlier threshold, is what the inflation lowers,
+        # so the kernel's threshold in metres (k sigma) stays where it was.
+        inflation = 1.0 if restart else float(correlation_inflation(dt, tau_s))
+        var[rows] *= inflation
+        sigma_rows = sigma[rows] * math.sqrt(inflation)
+        kern = pr_kernel
+        if pr_kernel is not None and inflation != 1.0:
+            kern = m_estimator(settings.kernel, pr_kernel_k / math.sqrt(inflation))
+        for f in block.factors(xk, [keys_now[c] for c in cols.tolist()], _noise(sigma_rows, kern)):
             graph.add(f)
         drows = rows[dop_ok[rows]]
         if drows.size:
@@ -526,6 +588,11 @@ def run_window(
         p_out[i], v_out[i], d_out[i] = p_new, v_new, d_new
         for j, c in clk_new.items():
             clk_out[i, j] = c
+        if tuning is not None and settings.covariance is WindowCovariance.CORRELATED:
+            if wls_ok[i]:
+                n_info = max(float(np.trace(wls.cov_ecef_m2[i]) / max(np.trace(cov), 1e-12)), 1.0)
+            step_s = dt if not restart else tuning.interval_s
+            cov = cov * _correlated_scale(tuning, s2, step_s, n_info, factors_correlated=tau_s > 0.0)
         cov_out[i] = cov
         n_sats[i] = rows.size
         n_iter[i] = 1 + settings.extra_iterations
@@ -577,4 +644,32 @@ def run_window(
         v_ecef_mps=np.where(ok[:, None], v_out, np.nan),
         drift_mps=np.where(ok, d_out, np.nan),
         heading_used=heading_used & ok,
+        noise=tuning,
     )
+
+
+def _correlated_scale(
+    tuning: NoiseTuning, s2_used: float, dt_s: float, n_info: float, *, factors_correlated: bool
+) -> float:
+    """Covariance multiplier of :attr:`WindowCovariance.CORRELATED` (the factors already carry ``s2_used``, and
+    the correlation when ``factors_correlated``)."""
+    tau = 0.0 if factors_correlated else tuning.correlation_time_s
+    rho = math.exp(-dt_s / tau) if tau > 0.0 and dt_s > 0.0 else 0.0
+    rb = rho * (1.0 - 1.0 / n_info)
+    return tuning.variance_factor / s2_used * (1.0 + rb) / (1.0 - rb)
+
+
+def _noise_tuning(table: MeasurementTable, wls: Solution, sys_col: npt.NDArray[np.int64]) -> NoiseTuning:
+    """The recording's own noise parameters from its WLS fit (:func:`skyfactor.estimation.self_tuning.tune_noise`)."""
+    ep = table.epoch_index
+    used = wls.used & np.isfinite(wls.residual_m) & (wls.var_m2 > 0.0)
+    n_ep = table.n_epochs
+    n_sys = np.zeros(n_ep, dtype=np.int64)
+    if np.any(used):
+        pairs = np.unique(np.stack([ep[used], sys_col[used]], axis=1), axis=0)
+        n_sys = np.bincount(pairs[:, 0], minlength=n_ep)
+    n_used = np.bincount(ep[used], minlength=n_ep)
+    dof = np.where(wls.ok, n_used - 3 - n_sys, 0)
+    z = np.where(used, wls.residual_m / np.sqrt(np.where(used, wls.var_m2, 1.0)), np.nan)
+    t_abs = table.week.astype(np.float64) * SECONDS_PER_WEEK + table.tow_s
+    return tune_noise(wls.chi2, dof, z, table.sat, t_abs[ep], t_abs)

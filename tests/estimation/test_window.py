@@ -13,7 +13,13 @@ from skyfactor.errors import ConfigError
 from skyfactor.estimation.graph import RobustKernel
 from skyfactor.estimation.records import AtmosphereSettings
 from skyfactor.estimation.solution import EpochStatus
-from skyfactor.estimation.window import HeadingInput, WindowSettings, run_window, solve_window
+from skyfactor.estimation.window import (
+    HeadingInput,
+    WindowCovariance,
+    WindowSettings,
+    run_window,
+    solve_window,
+)
 from skyfactor.estimation.wls import WlsSettings
 from skyfactor.gnss.constants import C_MPS
 from skyfactor.gnss.frames import llh_to_ecef, rot_enu_ecef
@@ -38,7 +44,7 @@ SETTINGS = WindowSettings(wls=WLS, kernel=RobustKernel.NONE, doppler_kernel=Robu
 
 def test_noise_free_straight_drive_recovers_trajectory_and_velocity(straight_drive: MakeDrive) -> None:
     table, p_true, v_true = straight_drive()
-    res = run_window(table, None, SETTINGS)
+    res = run_window(table, None, replace(SETTINGS, covariance=WindowCovariance.SMOOTHER))
     sol = res.solution
     assert np.all(sol.ok)
     assert np.max(np.linalg.norm(sol.p_ecef_m - p_true, axis=1)) < 1e-3
