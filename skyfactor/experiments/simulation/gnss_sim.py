@@ -100,7 +100,8 @@ def epoch_times_s(receiver: ReceiverBehaviour, n_epochs: int, rng: np.random.Gen
         step = step + receiver.late_epoch_s * (rng.uniform(size=step.size) < receiver.late_epoch_probability)
     lo, hi = receiver.stamp_offset_s
     offset = float(rng.uniform(lo, hi)) if hi > lo else lo
-    return np.concatenate([[0.0], np.cumsum(step)]) + offset
+    # stamps in RINEX's resolution (0.1 us), so the truth files and the observation file agree exactly
+    return np.round(np.concatenate([[0.0], np.cumsum(step)]) + offset, 7)
 
 
 def simulate_gnss(

@@ -22,6 +22,7 @@ def test_refined_heading_beats_the_raw_ahrs(tmp_path: Path) -> None:
         scene,
         camera=replace(scene.camera, size_px=256),
         lidar=replace(scene.lidar, azimuth_resolution_deg=4.0),
+        errors=replace(scene.errors, calibration=False),  # the camera's mount error would bias the refinement
     )
     simulate(scene, tmp_path, epochs=40, seed=12)
     cfg = load_dataset(tmp_path / "dataset.toml")
@@ -36,7 +37,7 @@ def test_refined_heading_beats_the_raw_ahrs(tmp_path: Path) -> None:
         out = camera_aligned_heading(bag, table, p, cfg, ws, PipelineSettings(), el, az, in_view)
     truth = read_truth(cfg.truth)  # type: ignore[arg-type]
     assert truth.heading_deg is not None
-    k = np.searchsorted(truth.tow_s, table.tow_s)
+    k = np.searchsorted(truth.tow_s, table.tow_s - 1e-4)  # RINEX keeps the stamps to 0.1 us
     true_h = np.radians(truth.heading_deg[k])
 
     def err_deg(h: np.ndarray) -> float:

@@ -117,7 +117,9 @@ def test_bag_reads_back_with_anyreader(recording) -> None:  # type: ignore[no-un
 
     obs = read_obs(recording.out_dir / "obs.rnx")
     first = stamps["/camera/image_color/compressed"][0] / 1e9
-    assert first == pytest.approx(float(gps_to_unix(obs.week[0], obs.tow_s[0])[0]), abs=1e-6)
+    # the first frame is taken at the start; the first epoch is stamped up to 3 ms off it (u-blox stamps)
+    assert first == pytest.approx(float(gps_to_unix(obs.week[0], obs.tow_s[0])[0]), abs=3.001e-3)
+    assert first == pytest.approx(float(gps_to_unix(obs.week[0], round(float(obs.tow_s[0])))[0]), abs=1e-6)
     assert float(gps_to_unix(obs.week[0], obs.tow_s[0])[0]) == pytest.approx(
         (obs.week[0] * 604800 + obs.tow_s[0]) + 315964800 - 18, abs=1e-6
     )
