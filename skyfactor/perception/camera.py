@@ -36,6 +36,7 @@ working.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -99,6 +100,9 @@ class CameraMount:
 
     def rotation_cam_body(self) -> FloatArray:
         """The 3x3 matrix ``M R_z(-rotation) R_tilt^T`` taking body directions to camera directions."""
+        return _rotation_cam_body(self).copy()
+
+    def _rotation(self) -> FloatArray:
         c, s = math.cos(-self.rotation_rad), math.sin(-self.rotation_rad)
         rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         a = -self.tilt_forward_rad
@@ -107,6 +111,12 @@ class CameraMount:
         ry = np.array([[math.cos(b), 0.0, math.sin(b)], [0.0, 1.0, 0.0], [-math.sin(b), 0.0, math.cos(b)]])
         m = np.diag([1.0, -1.0, 1.0]) if self.mirrored else np.diag([-1.0, -1.0, 1.0])
         return np.asarray(m @ rz @ (ry @ rx).T)
+
+
+@functools.lru_cache(maxsize=64)
+def _rotation_cam_body(mount: CameraMount) -> FloatArray:
+    """:meth:`CameraMount.rotation_cam_body`, computed once per mount (a frozen, hashable dataclass)."""
+    return mount._rotation()
 
 
 def enu_to_body(d_enu: npt.ArrayLike, heading_rad: float) -> FloatArray:
@@ -121,12 +131,12 @@ def enu_to_body(d_enu: npt.ArrayLike, heading_rad: float) -> FloatArray:
 
 def body_to_camera(d_body: npt.ArrayLike, mount: CameraMount) -> FloatArray:
     """Camera-frame directions of body-frame directions ``(N, 3)``."""
-    return np.asarray(np.atleast_2d(np.asarray(d_body, dtype=np.float64)) @ mount.rotation_cam_body().T)
+    return np.asarray(np.atleast_2d(np.asarray(d_body, dtype=np.float64)) @ _rotation_cam_body(mount).T)
 
 
 def camera_to_body(d_cam: npt.ArrayLike, mount: CameraMount) -> FloatArray:
     """Body-frame directions of camera-frame directions ``(N, 3)`` (inverse of :func:`body_to_camera`)."""
-    return np.asarray(np.atleast_2d(np.asarray(d_cam, dtype=np.float64)) @ mount.rotation_cam_body())
+    return np.asarray(np.atleast_2d(np.asarray(d_cam, dtype=np.float64)) @ _rotation_cam_body(mount))
 
 
 def _sky_dirs_cam(

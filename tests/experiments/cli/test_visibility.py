@@ -167,7 +167,7 @@ def test_summary_on_stdout(recording: Path, tmp_path: Path, capsys: pytest.Captu
     out = capsys.readouterr().out
     n = len(_rows(tmp_path / "v.csv"))
     assert f"{N_EPOCHS} epochs, {n} records" in out and "LiDAR on" in out
-    m = re.search(r"LOS (\d+), NLOS (\d+), unknown (\d+)", out)
+    m = re.search(r"LOS (\d+), NLOS (\d+), foliage (\d+), unknown (\d+)", out)
     assert m is not None and sum(int(g) for g in m.groups()) == n
     assert "no image at this epoch" in out and "image corrupt" in out and "heading missing" in out
     assert re.search(r"accuracy vs signal truth .*: LOS \d+\.\d% of \d+, NLOS", out)
