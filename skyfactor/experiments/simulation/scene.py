@@ -275,6 +275,10 @@ class ErrorBudget:
     """A LOS signal with a valid facade reflection beside it is tracked as the composite: code error of an
     early-late DLL (:func:`.signals.code_multipath_error_m`), several metres in a street canyon, none in open
     sky."""
+    multipath_antenna_rejection_db: float = 8.0
+    """Antenna gain of a once-reflected (left-hand polarised, from the side) signal below that of the direct
+    one, added to the reflection loss for the multipath amplitude [dB] (patch antennas: 5-15 dB of cross-
+    polarisation rejection; Groves 2013, sec. 10.1)."""
     correlator_spacing_chips: float = 0.2
     """Early-late spacing of the receiver's code DLL [chips] (0.1 narrow correlator, 1 standard; mass-market
     receivers 0.1-0.5)."""
@@ -649,6 +653,7 @@ def _check_errors(src: str, e: ErrorBudget) -> None:
         "sisre_bds_geo_m",
         "diffraction_max_loss_db",
         "correlator_spacing_chips",
+        "multipath_antenna_rejection_db",
         "camera_focal_error",
         "camera_principal_point_error_px",
         "camera_rotation_error_deg",

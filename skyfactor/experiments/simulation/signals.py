@@ -100,9 +100,10 @@ def code_multipath_error_m(
         e = alpha cos(theta) / (1 + alpha cos(theta)) * min(delay, d T_c / 2),   theta = 2 pi delay / lambda
 
     for ``delay < T_c (1 + d / 2)``, 0 beyond; ``theta`` the carrier phase of the reflection relative to the
-    direct signal, which turns quickly while the car moves and stays while it stands.
+    direct signal, which turns quickly while the car moves and stays while it stands. ``alpha`` is capped at
+    0.7 (against a reflection nearly as strong as the direct signal the loop does not hold lock).
     """
-    a = np.asarray(alpha, dtype=np.float64)
+    a = np.minimum(np.asarray(alpha, dtype=np.float64), 0.7)  # a stronger reflection beside it: no lock
     dly = np.asarray(delay_m, dtype=np.float64)
     chip = np.asarray(chip_m, dtype=np.float64)
     c = a * np.cos(2 * math.pi * dly / np.asarray(lam_m, dtype=np.float64))
@@ -365,7 +366,7 @@ class SignalModel:
             if np.any(got):
                 k = li[got]
                 los_mp[k] = code_multipath_error_m(
-                    10.0 ** (-ref.loss_db[got] / 20.0),
+                    10.0 ** (-(ref.loss_db[got] + self.errors.multipath_antenna_rejection_db) / 20.0),
                     ref.extra_m[got],
                     C_MPS / carrier_hz(sats[k]),
                     np.where(sats[k].astype("<U1") == "C", CHIP_B1I_M, CHIP_CA_M),
