@@ -4,9 +4,10 @@
     .venv/bin/python benchmarks/bench_simulate.py realism [--epochs 300] [--seeds 101,102,103] [--scenes a,b]
 
 ``speed`` times ``skyfactor simulate canyon-regular`` (whole recording, sensors included) and prints the
-stage times and the recording size. ``realism`` simulates the GNSS part of both built-in canyons on fresh
-seeds and prints the paper's figures: received / LOS / NLOS satellites per epoch, NLOS fraction, epochs with
-0-2 LOS satellites, and the WLS (cn0-elevation weighting, G+C) 2-D error mean and max against the truth.
+wall and CPU time, the stage times and the recording size. ``realism`` simulates the GNSS part of both
+built-in canyons on fresh seeds and prints the paper's figures: received / LOS / NLOS satellites per epoch,
+NLOS fraction, epochs with 0-2 LOS satellites, and the WLS (cn0-elevation weighting, G+C) 2-D error mean and
+max against the truth.
 """
 
 from __future__ import annotations
@@ -24,12 +25,13 @@ def _speed(epochs: int, out: Path | None) -> int:
     from skyfactor.experiments.simulation import load_scene, simulate
 
     out_dir = out or Path(tempfile.mkdtemp(prefix="skyfactor_bench_"))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = simulate(load_scene("canyon-regular"), out_dir, epochs=epochs, seed=1)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     stages = ", ".join(f"{k} {v:.1f}s" for k, v in res.timing_s.items())
     print(
-        f"canyon-regular {epochs} epochs: {wall:.1f} s wall ({stages}); {res.size_bytes / 1e6:.1f} MB in {out_dir}"
+        f"canyon-regular {epochs} epochs: {wall:.1f} s wall, {cpu:.1f} s CPU (all threads; the figure to compare "
+        f"on a shared machine) ({stages}); {res.size_bytes / 1e6:.1f} MB in {out_dir}"
     )
     return 0
 
