@@ -43,7 +43,6 @@ if TYPE_CHECKING:
     from ...estimation.graph import RobustKernel
     from ...estimation.window import HeadingInput, PerceptionInput, WindowSettings
     from ...gnss.navdata import NavData
-    from .ins import InsInput
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -228,17 +227,12 @@ def solve_method(
     perception: Perception,
     reference: Solution | None,
     settings: PipelineSettings = PipelineSettings(),
-    ins: InsInput | None = None,
 ) -> tuple[Solution, str, str]:
     """The solution of one method, '' and its note (or a not-applicable solution, the reason and '').
 
     ``window`` always applies (it runs with whatever inputs there are); its note says which it used. ``ins``
-    needs ``ins`` (the bag's IMU, :func:`.ins.ins_input`): without usable IMU samples it is not applicable.
+    needs the bag's IMU: it runs through :func:`.ins.solve_ins_method`.
     """
-    if method is Estimator.INS:
-        from .ins import solve_ins_method
-
-        return solve_ins_method(table, nav, ws, perception, settings, ins)
     if method is Estimator.WINDOW:
         try:
             sol, note = _solve_window(table, nav, ws, perception, settings)

@@ -78,7 +78,12 @@ def run_dataset(config: DatasetConfig, settings: PipelineSettings = PipelineSett
         if bar is not None:
             bar.set_postfix_str(method.value)
         t3 = time.perf_counter()
-        sol, why, note = solve_method(method, table, nav, ws, perception, reference, settings, ins)
+        if method is Estimator.INS:
+            from .ins import solve_ins_method
+
+            sol, why, note = solve_ins_method(table, nav, ws, perception, settings, ins)
+        else:
+            sol, why, note = solve_method(method, table, nav, ws, perception, reference, settings)
         dt = time.perf_counter() - t3 + (t_ref if method is Estimator.WLS else 0.0)
         results[method.value] = MethodResult(method, sol, not why, why, dt, note)
         est_time[method.value] = dt
