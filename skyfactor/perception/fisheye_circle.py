@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from .image_io import as_bgr_image
 
-__all__ = ["FisheyeCircle", "detect_circle", "resolve_circle"]
+__all__ = ["NO_CIRCLE_NOTE", "FisheyeCircle", "detect_circle", "find_circle", "resolve_circle"]
 
 UInt8Array = npt.NDArray[np.uint8]
 BoolArray = npt.NDArray[np.bool_]
@@ -39,12 +39,23 @@ class FisheyeCircle:
         return cls((width - 1) / 2.0, (height - 1) / 2.0, r)
 
 
+NO_CIRCLE_NOTE = "no fish-eye circle found (no white or black border): the inscribed circle is used"
+"""The remark a segmentation carries when :func:`find_circle` found no circle and the inscribed one was used."""
+
+
 def detect_circle(image: npt.ArrayLike, white_level: int = 235) -> FisheyeCircle:
     """The fish-eye circle of an image that is white (or black) outside it, else the centred inscribed circle.
 
     The image is reduced to about 128 px, pixels that are not near-white (and not near-black) are taken as
     the disc, holes are filled, and the circle has the disc's centroid and area-equivalent radius.
     """
+    img, _ = as_bgr_image(image)
+    found = find_circle(img, white_level)
+    return found if found is not None else FisheyeCircle.centred(*img.shape[:2])
+
+
+def find_circle(image: npt.ArrayLike, white_level: int = 235) -> FisheyeCircle | None:
+    """The fish-eye circle as :func:`detect_circle` finds it, or None when the image has no such border."""
     import cv2
 
     img, _ = as_bgr_image(image)
@@ -53,7 +64,6 @@ def detect_circle(image: npt.ArrayLike, white_level: int = 235) -> FisheyeCircle
     small = cv2.resize(img, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
     lo = small.min(axis=2)
     hi = small.max(axis=2)
-    fallback = FisheyeCircle.centred(h, w)
     for outside in (lo >= white_level, hi <= 8):
         # the exterior is what is connected to the frame border
         border = np.concatenate([outside[0], outside[-1], outside[:, 0], outside[:, -1]])
@@ -73,13 +83,24 @@ def detect_circle(image: npt.ArrayLike, white_level: int = 235) -> FisheyeCircle
         r = math.sqrt(area / math.pi) / s
         del n
         return FisheyeCircle(cx, cy, r)
-    return fallback
+    return None
 
 
-def resolve_circle(img: UInt8Array, circle: FisheyeCircle | float | None) -> FisheyeCircle:
-    """The region of interest: the given circle, a centred one of the given radius, or the detected one."""
+def resolve_circle(
+    img: UInt8Array, circle: FisheyeCircle | float | None, notes: list[str] | None = None
+) -> FisheyeCircle:
+    """The region of interest: the given circle, a centred one of the given radius, or the detected one.
+
+    When no circle is found in the image the inscribed circle is used and :data:`NO_CIRCLE_NOTE` is appended
+    to ``notes`` (when given).
+    """
     if circle is None:
-        return detect_circle(img)
+        found = find_circle(img)
+        if found is not None:
+            return found
+        if notes is not None:
+            notes.append(NO_CIRCLE_NOTE)
+        return FisheyeCircle.centred(*img.shape[:2])
     if isinstance(circle, FisheyeCircle):
         return circle
     h, w = img.shape[:2]

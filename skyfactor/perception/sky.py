@@ -37,7 +37,7 @@ from functools import cached_property
 import numpy as np
 import numpy.typing as npt
 
-from .fisheye_circle import FisheyeCircle, detect_circle, resolve_circle
+from .fisheye_circle import NO_CIRCLE_NOTE, FisheyeCircle, detect_circle, find_circle, resolve_circle
 from .image_io import (
     MAX_IMAGE_PIXELS,
     SkyImageError,
@@ -52,34 +52,43 @@ from .sky_models import (
     N_LINEAR_WEIGHTS,
     N_QUADRATIC_WEIGHTS,
     RENDERED_SKY_WEIGHTS,
+    SKY_MODEL_NAMES,
     SKY_MODELS,
     PaperSkySettings,
+    SkyClass,
     SkyMethod,
     SkySettings,
     sky_settings_for,
 )
+from .sky_net import DEFAULT_NETWORK, SkyNetwork, load_network, network_input
 
 __all__ = [
     "DEFAULT_SKY_WEIGHTS",
     "FEATURE_NAMES",
     "MAX_IMAGE_PIXELS",
+    "NO_CIRCLE_NOTE",
     "N_LINEAR_WEIGHTS",
     "N_QUADRATIC_WEIGHTS",
     "RENDERED_SKY_WEIGHTS",
     "SKY_MODELS",
+    "SKY_MODEL_NAMES",
     "FisheyeCircle",
     "PaperSkySettings",
+    "SkyClass",
     "SkyImageError",
     "SkyMethod",
     "SkySegmentation",
     "SkySettings",
+    "class_iou",
     "decode_image_bytes",
     "detect_circle",
+    "find_circle",
     "fit_sky_classifier",
     "image_size_from_header",
     "load_image",
     "segment",
     "segment_sky",
+    "segment_sky_learned",
     "segment_sky_paper",
     "sky_iou",
     "sky_settings_for",
@@ -121,6 +130,76 @@ class SkySegmentation:
     """Logit threshold of the sky decision."""
     notes: tuple[str, ...] = field(default_factory=tuple)
     """Non-fatal remarks (e.g. 'greyscale input: no colour cues')."""
+    class_prob_work: F32Array | None = None
+    """(n, n, 3) probabilities of :class:`SkyClass` (sky, vegetation, building) at work resolution from a
+    three-class method (``learned``); None for the binary methods (see :attr:`class_probabilities_work`)."""
+
+    @property
+    def vegetation_known(self) -> bool:
+        """True when the method tells vegetation from buildings (a three-class method)."""
+        return self.class_prob_work is not None
+
+    @property
+    def vegetation_prob_work(self) -> F32Array | None:
+        """(n, n) vegetation probability at work resolution from a three-class method, else None."""
+        return None if self.class_prob_work is None else self.class_prob_work[:, :, 1]
+
+    @cached_property
+    def class_probabilities_work(self) -> F32Array:
+        """(n, n, 3) probabilities of (sky, vegetation, building); for a binary method ``(p, 0, 1 - p)``.
+
+        Sums to 1 per pixel. Outside the circle (and for an invalid segmentation) it is ``(0, 0, 1)``.
+        """
+        if self.class_prob_work is not None:
+            return self.class_prob_work
+        p = self.prob_sky_work
+        return np.ascontiguousarray(np.stack([p, np.zeros_like(p), 1.0 - p], axis=2), np.float32)
+
+    @cached_property
+    def class_map_work(self) -> UInt8Array:
+        """(n, n) uint8 :class:`SkyClass` codes at work resolution: sky where :attr:`mask_work` is sky,
+        otherwise vegetation or building, whichever is more probable (building for a binary method)."""
+        sky = self.logit_work > self.decision_logit
+        if self.class_prob_work is None:
+            return np.where(sky, int(SkyClass.SKY), int(SkyClass.BUILDING)).astype(np.uint8)
+        veg = self.class_prob_work[:, :, 1] > self.class_prob_work[:, :, 2]
+        rest = np.where(veg, int(SkyClass.VEGETATION), int(SkyClass.BUILDING))
+        return np.where(sky, int(SkyClass.SKY), rest).astype(np.uint8)
+
+    @cached_property
+    def class_mask(self) -> UInt8Array:
+        """(H, W) uint8 at input resolution in the datasets' convention: 255 sky, 128 vegetation, 0 building /
+        not sky and outside the circle. Its sky pixels are exactly those of :attr:`mask`."""
+        sky = self.mask
+        if self.class_prob_work is None or not self.valid:
+            return sky
+        veg_logit = np.log(
+            np.maximum(self.class_prob_work[:, :, 1], 1e-12)
+            / np.maximum(self.class_prob_work[:, :, 2], 1e-12)
+        ).astype(np.float32)
+        veg = self._to_input(veg_logit, -30.0) > 0.0
+        return np.where(sky > 0, 255, np.where(veg & self.circle.mask(*self.shape), 128, 0)).astype(np.uint8)
+
+    def _to_input(self, work: F32Array, border: float) -> F32Array:
+        """A work-resolution float map resampled (bilinearly) to the input image."""
+        import cv2
+
+        h, w = self.shape
+        # affine from input pixel centres to work pixel centres: u = (x - x0 + 0.5) * s - 0.5
+        s = self.scale
+        x0, y0 = self.origin_px
+        m = np.array([[s, 0.0, (0.5 - x0) * s - 0.5], [0.0, s, (0.5 - y0) * s - 0.5]])
+        return np.asarray(
+            cv2.warpAffine(
+                work,
+                m,
+                (w, h),
+                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=border,
+            ),
+            np.float32,
+        )
 
     @cached_property
     def mask_work(self) -> UInt8Array:
@@ -135,23 +214,10 @@ class SkySegmentation:
     @cached_property
     def mask(self) -> UInt8Array:
         """(H, W) uint8 mask at input resolution, 255 = sky, 0 = not sky and outside the circle."""
-        import cv2
-
         h, w = self.shape
         if not self.valid:
             return np.zeros((h, w), np.uint8)
-        # affine from input pixel centres to work pixel centres: u = (x - x0 + 0.5) * s - 0.5
-        s = self.scale
-        x0, y0 = self.origin_px
-        m = np.array([[s, 0.0, (0.5 - x0) * s - 0.5], [0.0, s, (0.5 - y0) * s - 0.5]])
-        full = cv2.warpAffine(
-            self.logit_work,
-            m,
-            (w, h),
-            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=-30.0,
-        )
+        full = self._to_input(self.logit_work, -30.0)
         out = np.where(full > self.decision_logit, 255, 0).astype(np.uint8)
         out[~self.circle.mask(h, w)] = 0
         return out
@@ -308,13 +374,16 @@ def segment_sky(
 
     ``circle`` is the region of interest: a :class:`FisheyeCircle`, a radius [px] (centred circle), or None to
     detect it (:func:`detect_circle`). Raises :class:`SkyImageError` for unusable arrays; an all-dark image
-    gives ``valid=False, reason='too_dark'``.
+    gives ``valid=False, reason='too_dark'``. With ``settings.network`` set this is
+    :func:`segment_sky_learned`.
     """
     import cv2
 
+    if settings.network:
+        return segment_sky_learned(image, settings.network, circle, settings)
     img, notes = as_bgr_image(image)
     h, w = img.shape[:2]
-    circ = resolve_circle(img, circle)
+    circ = resolve_circle(img, circle, notes)
     if not circ.radius_px > 4.0:
         raise SkyImageError(f"the fish-eye circle radius {circ.radius_px!r} px is too small")
     if len(settings.weights) not in (N_LINEAR_WEIGHTS, N_QUADRATIC_WEIGHTS):
@@ -361,6 +430,70 @@ def segment_sky(
     )
 
 
+def segment_sky_learned(
+    image: npt.ArrayLike,
+    network: SkyNetwork | str = DEFAULT_NETWORK,
+    circle: FisheyeCircle | float | None = None,
+    settings: SkySettings = SkySettings(),
+) -> SkySegmentation:
+    """Three-class segmentation (sky / vegetation / building) by the packaged network (:mod:`.sky_net`).
+
+    The circle's bounding square is resized to the network's input (``network.spec.input_size_px``, 160 px for
+    ``sky_unet``), the ``n/2`` logits are upsampled bilinearly to that work square, and the sky logit is
+    ``l_sky - log(exp l_veg + exp l_bld)``, so the sky decision is ``p_sky > 0.5``. Confidence and the
+    ``too_dark`` check are as in :func:`segment_sky` (``confidence_window_frac``, ``dark_grey_level``).
+    ``network`` is a loaded :class:`SkyNetwork` or the name of a packaged one.
+    """
+    import cv2
+
+    img, notes = as_bgr_image(image)
+    h, w = img.shape[:2]
+    circ = resolve_circle(img, circle, notes)
+    if not circ.radius_px > 4.0:
+        raise SkyImageError(f"the fish-eye circle radius {circ.radius_px!r} px is too small")
+    net = load_network(network) if isinstance(network, str) else network
+    n = net.spec.input_size_px
+    work, origin, s = _work_square(img, circ, n)
+    x = network_input(work)
+    low = net.logits(x)  # (3, n/2, n/2)
+    lg = cv2.resize(np.ascontiguousarray(np.moveaxis(low, 0, 2)), (n, n), interpolation=cv2.INTER_LINEAR)
+    lg = np.asarray(lg, np.float32)
+    top = lg.max(axis=2, keepdims=True)
+    e = np.exp(lg - top)
+    prob = e / e.sum(axis=2, keepdims=True)
+    rest = np.logaddexp(lg[:, :, 1], lg[:, :, 2])
+    logit = np.clip(lg[:, :, 0] - rest, -30.0, 30.0)
+    inside = x[0, 3] <= 1.0
+    logit = np.where(inside, logit, -30.0).astype(np.float32)
+    prob[~inside] = (0.0, 0.0, 1.0)
+    p = prob[:, :, 0]
+    k = _odd(settings.confidence_window_frac * n)
+    conf = cv2.blur(np.abs(2.0 * p - 1.0).astype(np.float32), (k, k))
+    grey = cv2.cvtColor(work, cv2.COLOR_BGR2GRAY)[x[0, 3] <= 0.95]
+    ref = float(np.percentile(grey, settings.exposure_percentile)) if grey.size else 0.0
+    valid, reason = True, ""
+    if ref < settings.dark_grey_level:
+        valid, reason = False, "too_dark"
+        logit = np.full_like(logit, -30.0)
+        conf = np.zeros_like(conf)
+        prob = np.zeros_like(prob)
+        prob[:, :, 2] = 1.0
+    return SkySegmentation(
+        logit_work=np.ascontiguousarray(logit, np.float32),
+        confidence_work=np.ascontiguousarray(conf, np.float32),
+        circle=circ,
+        shape=(h, w),
+        origin_px=origin,
+        scale=s,
+        valid=valid,
+        reason=reason,
+        method=SkyMethod.LEARNED,
+        decision_logit=0.0,
+        notes=tuple(notes),
+        class_prob_work=np.ascontiguousarray(prob, np.float32),
+    )
+
+
 def segment_sky_paper(
     image: npt.ArrayLike,
     settings: PaperSkySettings = PaperSkySettings(),
@@ -394,23 +527,53 @@ def segment(
     settings: SkySettings | None = None,
     paper_settings: PaperSkySettings | None = None,
 ) -> UInt8Array:
-    """Input-resolution mask (255 = sky) by either method; a convenience for the CLI."""
+    """Input-resolution mask (255 = sky; the learned method also 128 = vegetation) by any method."""
     m = SkyMethod(method)
     if m is SkyMethod.PAPER:
         return segment_sky_paper(image, paper_settings or PaperSkySettings(), circle)
+    if m is SkyMethod.LEARNED:
+        return segment_sky_learned(image, DEFAULT_NETWORK, circle, settings or SkySettings()).class_mask
     return segment_sky(image, settings or SkySettings(), circle).mask
 
 
 # ------------------------------------------------------------------------------------------ evaluation
 def sky_iou(pred_mask: npt.ArrayLike, truth_mask: npt.ArrayLike, circle: FisheyeCircle) -> float:
-    """Intersection over union of the sky class (> 127) counted only inside ``circle``."""
-    pred = np.asarray(pred_mask) > 127
-    truth = np.asarray(truth_mask) > 127
+    """Intersection over union of the sky class counted only inside ``circle``.
+
+    Sky is a grey value above 191, so binary masks (255 / 0) and three-class masks (255 sky, 128 vegetation,
+    0 building) are both read right: vegetation is not sky.
+    """
+    pred = np.asarray(pred_mask) > 191
+    truth = np.asarray(truth_mask) > 191
     if pred.shape != truth.shape:
         raise SkyImageError(f"mask shapes differ: {pred.shape} vs {truth.shape}")
     inside = circle.mask(*pred.shape[:2])
     union = int(np.count_nonzero((pred | truth) & inside))
     return 1.0 if union == 0 else int(np.count_nonzero(pred & truth & inside)) / union
+
+
+def class_iou(
+    pred_mask: npt.ArrayLike, truth_mask: npt.ArrayLike, circle: FisheyeCircle
+) -> tuple[float, float, float]:
+    """IoU of (sky, vegetation, building) between two three-class masks (255 / 128 / 0), inside ``circle``.
+
+    Grey values are read as the nearest of 255, 128 and 0. A class absent from both masks scores 1.
+    """
+    pred = np.asarray(pred_mask, np.float64)
+    truth = np.asarray(truth_mask, np.float64)
+    if pred.shape != truth.shape:
+        raise SkyImageError(f"mask shapes differ: {pred.shape} vs {truth.shape}")
+    inside = circle.mask(*pred.shape[:2])
+
+    def classes(m: FloatArray) -> npt.NDArray[np.intp]:
+        return np.where(m > 191, 0, np.where(m >= 64, 1, 2))
+
+    cp, ct = classes(pred)[inside], classes(truth)[inside]
+    out = []
+    for k in range(3):
+        union = int(np.count_nonzero((cp == k) | (ct == k)))
+        out.append(1.0 if union == 0 else int(np.count_nonzero((cp == k) & (ct == k))) / union)
+    return out[0], out[1], out[2]
 
 
 def fit_sky_classifier(
@@ -426,9 +589,9 @@ def fit_sky_classifier(
     """Fit the default classifier's logistic weights (:data:`FEATURE_NAMES` order) on labelled images.
 
     Minimises ``mean(log(1 + exp(-y z))) + l2 |w|^2`` with ``z = w . features`` over at most ``max_samples``
-    in-circle work pixels drawn at random (``seed``); masks are 255 = sky. ``quadratic`` adds the pairwise
-    products of the features (:data:`N_QUADRATIC_WEIGHTS` weights); they are fitted on standardised features
-    and the scaling is folded back into the returned weights.
+    in-circle work pixels drawn at random (``seed``); masks are 255 = sky (128 = vegetation is not sky).
+    ``quadratic`` adds the pairwise products of the features (:data:`N_QUADRATIC_WEIGHTS` weights); they are
+    fitted on standardised features and the scaling is folded back into the returned weights.
     """
     from scipy.optimize import minimize
 
@@ -440,7 +603,7 @@ def fit_sky_classifier(
         circ = c if c is not None else detect_circle(img)
         work, _, _ = _work_square(img, circ, n)
         feats, inside, _ = _features(work, settings)
-        t = (np.asarray(truth) > 127).astype(np.uint8)
+        t = (np.asarray(truth) > 191).astype(np.uint8)
         if t.ndim == 3:
             t = t[:, :, 0]
         tw, _, _ = _work_square(np.repeat(t[:, :, None] * 255, 3, axis=2), circ, n)

@@ -4,13 +4,14 @@ A model is a tuple of logistic weights over the pixel features named in :data:`F
 quadratic with the pairwise products); :data:`SKY_MODELS` names the fitted ones, chosen per camera.
 :class:`SkySettings` and :class:`PaperSkySettings` are the typed settings of
 :func:`skyfactor.perception.sky.segment_sky` and :func:`skyfactor.perception.sky.segment_sky_paper`.
-Pure data: nothing here imports numpy or OpenCV.
+:class:`SkyClass` is the per-pixel class vocabulary of the three-class output. Pure data: nothing here imports
+numpy or OpenCV.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
+from enum import IntEnum, StrEnum
 
 from ..errors import ConfigError
 
@@ -21,7 +22,9 @@ __all__ = [
     "N_QUADRATIC_WEIGHTS",
     "RENDERED_SKY_WEIGHTS",
     "SKY_MODELS",
+    "SKY_MODEL_NAMES",
     "PaperSkySettings",
+    "SkyClass",
     "SkyMethod",
     "SkySettings",
     "sky_settings_for",
@@ -35,6 +38,24 @@ class SkyMethod(StrEnum):
     """Logistic pixel classifier on colour, brightness and texture cues (:func:`segment_sky`)."""
     PAPER = "paper"
     """Greyscale, adaptive threshold, median filter (:func:`segment_sky_paper`)."""
+    LEARNED = "learned"
+    """The packaged three-class network (:func:`segment_sky_learned`, :mod:`skyfactor.perception.sky_net`)."""
+
+
+class SkyClass(IntEnum):
+    """Per-pixel classes of :attr:`SkySegmentation.class_map_work`; the integer is the stored code."""
+
+    SKY = 0
+    """Open sky (clouds included)."""
+    VEGETATION = 1
+    """Trees and other foliage: a signal through it is attenuated, not blocked."""
+    BUILDING = 2
+    """Everything else that is not sky (buildings, poles, vehicles, the lens rim, outside the circle)."""
+
+    @property
+    def mask_value(self) -> int:
+        """Grey value in the datasets' masks: 255 sky, 128 vegetation, 0 building / not sky."""
+        return (255, 128, 0)[int(self)]
 
 
 FEATURE_NAMES: tuple[str, ...] = (
@@ -141,10 +162,19 @@ calibration, a colour classifier belongs to a camera and its scenes). ``urban`` 
 images; ``rendered``: skyfactor's simulator."""
 
 
+LEARNED_SKY_MODEL = "learned"
+"""Name of the packaged network among the sky models (``[camera] sky_model = "learned"``)."""
+SKY_MODEL_NAMES: tuple[str, ...] = (*SKY_MODELS, LEARNED_SKY_MODEL)
+"""Every name :func:`sky_settings_for` accepts: the logistic :data:`SKY_MODELS` and ``learned`` (the
+three-class network of :mod:`skyfactor.perception.sky_net`, trained on real urban fish-eye images)."""
+
+
 def sky_settings_for(model: str) -> SkySettings:
-    """:class:`SkySettings` with the weights of the named :data:`SKY_MODELS` entry (ConfigError if unknown)."""
+    """:class:`SkySettings` of the named sky model (:data:`SKY_MODEL_NAMES`; ConfigError if unknown)."""
+    if model == LEARNED_SKY_MODEL:
+        return SkySettings(network="sky_unet")
     if model not in SKY_MODELS:
-        raise ConfigError(f"unknown sky model {model!r}; known: {', '.join(sorted(SKY_MODELS))}")
+        raise ConfigError(f"unknown sky model {model!r}; known: {', '.join(sorted(SKY_MODEL_NAMES))}")
     return SkySettings(weights=SKY_MODELS[model])
 
 
@@ -178,6 +208,10 @@ class SkySettings:
     median grey is a cloud and becomes sky (0: off)."""
     horizon_ring_frac: float = 0.03
     """Width of the ring inside the circle edge, as a fraction of the radius, that counts as the horizon."""
+    network: str = ""
+    """Name of a packaged network (``sky_unet``) to segment with instead of the logistic ``weights``; empty:
+    the logistic classifier. The network fixes its own work resolution (``work_size_px`` is then unused) and
+    the cleanup settings above do not apply; ``confidence_window_frac`` and ``dark_grey_level`` do."""
 
 
 @dataclass(frozen=True)

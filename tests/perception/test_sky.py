@@ -83,7 +83,11 @@ def test_paper_method_on_drawn_image(drawn_sky: DrawnSky) -> None:
 @pytest.mark.parametrize("method", list(sky_models.SkyMethod))
 def test_segment_dispatches_to_the_named_method(drawn_sky: DrawnSky, method: sky_models.SkyMethod) -> None:
     img, _ = drawn_sky(200)
-    want = segment_sky_paper(img) if method is sky_models.SkyMethod.PAPER else segment_sky(img).mask
+    want = {
+        sky_models.SkyMethod.PAPER: lambda: segment_sky_paper(img),
+        sky_models.SkyMethod.LEARNED: lambda: sky.segment_sky_learned(img).class_mask,
+        sky_models.SkyMethod.DEFAULT: lambda: segment_sky(img).mask,
+    }[method]()
     np.testing.assert_array_equal(segment(img, method), want)
     np.testing.assert_array_equal(segment(img, method.value), want)
 

@@ -43,7 +43,7 @@ def test_default_settings_use_the_urban_model() -> None:
 
 
 def test_unknown_model_is_named_with_the_known_ones() -> None:
-    with pytest.raises(ConfigError, match=r"unknown sky model 'indoor'; known: rendered, urban"):
+    with pytest.raises(ConfigError, match=r"unknown sky model 'indoor'; known: learned, rendered, urban"):
         sky_settings_for("indoor")
 
 

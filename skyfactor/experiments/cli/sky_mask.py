@@ -1,4 +1,9 @@
-"""``skyfactor sky-mask IMAGE... --out DIR``: one PNG sky mask (255 = sky) per fish-eye image."""
+"""``skyfactor sky-mask IMAGE... --out DIR``: a PNG mask and an overlay PNG per fish-eye image.
+
+Masks follow the datasets' convention: 255 sky, 128 vegetation (``--classes 3``), 0 building / not sky and
+outside the fish-eye circle. ``DIR/<stem>.png`` is the mask, ``DIR/<stem>_overlay.png`` the image with the
+classes tinted (sky blue, vegetation green, building red; the circle drawn).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +11,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from ...errors import InputFileError, SkyfactorError
 from .args import float_in, int_in
@@ -18,7 +24,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("images", nargs="+", metavar="IMAGE", help="fish-eye images (JPEG, PNG, ...)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder for the PNG masks")
     parser.add_argument(
-        "--method", choices=["default", "paper"], default="default", help="segmentation method"
+        "--method",
+        choices=["learned", "default", "paper"],
+        default="learned",
+        help="segmentation method: learned (three-class network, default), default (logistic), paper",
+    )
+    parser.add_argument(
+        "--classes",
+        type=int,
+        choices=[2, 3],
+        default=2,
+        help="2: sky / not sky; 3: sky / vegetation / building (needs --method learned) (default: %(default)s)",
     )
     parser.add_argument(
         "--circle-radius",
@@ -32,22 +48,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int_in(16, 4096, "px"),
         default=256,
         metavar="PX",
-        help="work resolution of the default method, 16..4096 (default: %(default)s)",
+        help="work resolution of the default (logistic) method, 16..4096 (default: %(default)s); the learned "
+        "network runs at its own 160 px",
     )
 
 
 def run(args: argparse.Namespace) -> int:
-    """Write ``DIR/<stem>.png`` per image; report unreadable images and carry on (exit 1 if any failed)."""
+    """Write ``DIR/<stem>.png`` and ``DIR/<stem>_overlay.png`` per image; report unreadable images and carry
+    on (exit 1 if any failed)."""
     import cv2
     import numpy as np
 
     from ...perception.image_io import load_image
-    from ...perception.sky import segment_sky, segment_sky_paper
+    from ...perception.sky import segment_sky, segment_sky_learned, segment_sky_paper
     from ...perception.sky_models import SkySettings
     from ..results.outputs import OutputPathError, atomic_write_bytes, check_output_folder, refuse_clobbering
 
+    if args.classes == 3 and args.method != "learned":
+        raise SkyfactorError(
+            f"--classes 3: the {args.method} method tells only sky from not sky; use --method learned"
+        )
     out: Path = check_output_folder(args.out, "--out")
     targets = [out / f"{Path(name).stem}.png" for name in args.images]
+    overlays = [out / f"{Path(name).stem}_overlay.png" for name in args.images]
     first: dict[str, str] = {}
     for name, target in zip(args.images, targets, strict=True):
         if (key := os.path.realpath(target)) in first:
@@ -57,7 +80,16 @@ def run(args: argparse.Namespace) -> int:
                 "rename one of the images or give them in separate runs",
             )
         first[key] = name
-    refuse_clobbering([("--out", t) for t in targets], args.images)  # the folder is made by the first mask
+    taken = {os.path.realpath(t) for t in targets}
+    for name, target in zip(args.images, overlays, strict=True):
+        if os.path.realpath(target) in taken:
+            raise OutputPathError(
+                target,
+                f"--out: the overlay of {name} would overwrite another image's mask (an image is named "
+                "<stem>_overlay); rename it or give it in a separate run",
+            )
+    outputs = [("--out", t) for t in targets] + [("--out", t) for t in overlays]
+    refuse_clobbering(outputs, args.images)  # the folder is made by the first mask
     settings = SkySettings(work_size_px=args.work_size)
     failed = 0
     for name in args.images:
@@ -67,23 +99,59 @@ def run(args: argparse.Namespace) -> int:
                 what = "is a folder, not an image" if path.is_dir() else "no such file; check the path"
                 raise InputFileError(path, what)
             img = load_image(path)
+            note = ""
             if args.method == "paper":
                 mask = segment_sky_paper(img, circle=args.circle_radius)
-                note = ""
+                circle = None
             else:
-                seg = segment_sky(img, settings, circle=args.circle_radius)
-                mask = seg.mask
+                if args.method == "learned":
+                    seg = segment_sky_learned(img, circle=args.circle_radius)
+                else:
+                    seg = segment_sky(img, settings, circle=args.circle_radius)
+                mask = seg.class_mask if args.classes == 3 else seg.mask
+                circle = seg.circle
                 note = "" if seg.valid else f" invalid: {seg.reason}"
                 note += "".join(f" ({n})" for n in seg.notes)
             target = out / f"{path.stem}.png"
-            encoded, png = cv2.imencode(".png", mask)
-            if not encoded:
-                raise SkyfactorError(f"{target}: cannot encode the mask as PNG")
-            atomic_write_bytes(target, png.tobytes())  # a temporary file renamed when complete
+            overlay_target = out / f"{path.stem}_overlay.png"
+            for dest, picture in ((target, mask), (overlay_target, _overlay(img, mask, circle))):
+                encoded, png = cv2.imencode(".png", picture)
+                if not encoded:
+                    raise SkyfactorError(f"{dest}: cannot encode the image as PNG")
+                atomic_write_bytes(dest, png.tobytes())  # a temporary file renamed when complete
         except SkyfactorError as exc:
             failed += 1
             print(f"{path}: FAILED: {exc}", file=sys.stderr)
             continue
-        sky_pct = 100.0 * float(np.count_nonzero(mask)) / mask.size
-        print(f"{path} -> {target}  {mask.shape[1]}x{mask.shape[0]}  sky {sky_pct:.1f}%  {args.method}{note}")
+        sky_pct = 100.0 * float(np.count_nonzero(mask == 255)) / mask.size
+        veg = (
+            f"  vegetation {100.0 * float(np.count_nonzero(mask == 128)) / mask.size:.1f}%"
+            if args.classes == 3
+            else ""
+        )
+        print(
+            f"{path} -> {target}  {mask.shape[1]}x{mask.shape[0]}  sky {sky_pct:.1f}%{veg}  {args.method}{note}"
+        )
     return 1 if failed else 0
+
+
+def _overlay(image: Any, mask: Any, circle: Any) -> Any:
+    """BGR picture: ``image`` tinted by the mask (sky blue, vegetation green, building red), circle drawn."""
+    import cv2
+    import numpy as np
+
+    img = np.asarray(image)
+    if img.ndim == 2:
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    img = np.ascontiguousarray(img[:, :, :3])
+    tint = np.zeros_like(img)
+    tint[mask == 255] = (255, 128, 0)
+    tint[mask == 128] = (0, 200, 0)
+    tint[mask == 0] = (0, 0, 220)
+    out = cv2.addWeighted(img, 0.6, tint, 0.4, 0.0)
+    if circle is not None:
+        outside = ~circle.mask(*img.shape[:2])
+        out[outside] = img[outside]
+        centre = (round(circle.cx_px), round(circle.cy_px))
+        cv2.circle(out, centre, round(circle.radius_px), (255, 255, 255), max(1, img.shape[0] // 400))
+    return out

@@ -126,7 +126,7 @@ class CameraConfig:
     mount: CameraMount
     """Rotation, tilt and handedness of the camera on the vehicle."""
     sky_model: str = "urban"
-    """Sky-classifier weights for this camera's images (a key of :data:`skyfactor.perception.sky.SKY_MODELS`)."""
+    """Sky model for this camera's images (one of :data:`skyfactor.perception.sky.SKY_MODEL_NAMES`)."""
 
 
 _IDENTITY4 = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))

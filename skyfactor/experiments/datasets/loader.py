@@ -42,7 +42,7 @@ writes a complete one beside each recording (:mod:`skyfactor.experiments.simulat
     f_px = 182.2                      # or kalibr = "camchain.yaml" (kalibr_camera = "cam0")
     mirrored = true                   # the CameraMount: mirrored, rotation_deg, tilt_forward_deg, tilt_right_deg
     rotation_deg = 0.0
-    sky_model = "urban"               # sky-classifier weights for this camera: urban (default) | rendered
+    sky_model = "urban"               # sky model for this camera: urban (default) | rendered | learned
 
     [lidar]                           # model, rate_hz, max_range_m, frame: informational
     T_body_lidar = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 2.05], [0, 0, 0, 1]]   # else from [extrinsics]
@@ -376,12 +376,12 @@ def _camera_config(doc: TomlDoc, ext: dict[str, Any]) -> CameraConfig | None:
         mirrored=doc.bool_("camera", t, "mirrored", True),
     )
     _informational(doc, "camera", t, {"rate_hz": (MIN_RATE_HZ, MAX_RATE_HZ)})
-    from ...perception.sky_models import SKY_MODELS
+    from ...perception.sky_models import SKY_MODEL_NAMES
 
     sky_model = doc.str_("camera", t, "sky_model", "urban")
-    if sky_model not in SKY_MODELS:
+    if sky_model not in SKY_MODEL_NAMES:
         raise doc.error(
-            "camera", "sky_model", f"unknown sky model {sky_model!r}; choose {', '.join(SKY_MODELS)}"
+            "camera", "sky_model", f"unknown sky model {sky_model!r}; choose {', '.join(SKY_MODEL_NAMES)}"
         )
     if "kalibr" in t:
         clash = sorted((set(t) & _CAMERA_FIELDS) | ({"model"} & set(t)))

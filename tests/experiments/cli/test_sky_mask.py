@@ -93,4 +93,39 @@ def test_sky_mask_skips_each_bad_image_and_processes_the_others(
     for g in good:
         mask = cv2.imread(str(out / f"{g.stem}.png"), cv2.IMREAD_UNCHANGED)
         assert mask is not None and mask.shape == (300, 300), g
-    assert sorted(p.name for p in out.iterdir()) == sorted(f"{g.stem}.png" for g in good)
+    want = [f"{g.stem}.png" for g in good] + [f"{g.stem}_overlay.png" for g in good]
+    assert sorted(p.name for p in out.iterdir()) == sorted(want)
+
+
+def test_sky_mask_three_classes_and_overlay(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import cv2
+
+    good = tmp_path / "frame.jpg"
+    _write_drawn(good)
+    out = tmp_path / "m3"
+    assert main(["sky-mask", str(good), "--out", str(out), "--classes", "3"]) == 0
+    assert "vegetation " in capsys.readouterr().out
+    mask = cv2.imread(str(out / "frame.png"), cv2.IMREAD_UNCHANGED)
+    assert mask.shape == (300, 300) and set(np.unique(mask)) <= {0, 128, 255}
+    assert mask[2, 2] == 0 and mask[150, 220] == 255  # outside the circle; open sky
+    overlay = cv2.imread(str(out / "frame_overlay.png"), cv2.IMREAD_UNCHANGED)
+    assert overlay.shape == (300, 300, 3)
+    src = cv2.imread(str(good))
+    assert np.array_equal(overlay[2, 2], src[2, 2])  # outside the circle untouched
+    assert int(overlay[150, 220, 0]) - int(overlay[150, 220, 2]) > int(src[150, 220, 0]) - int(
+        src[150, 220, 2]
+    )
+
+
+def test_sky_mask_three_classes_need_the_learned_method(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    good = tmp_path / "frame.jpg"
+    _write_drawn(good)
+    rc = main(["sky-mask", str(good), "--out", str(tmp_path / "m"), "--classes", "3", "--method", "paper"])
+    assert rc == 1
+    assert (
+        "--classes 3: the paper method tells only sky from not sky; use --method learned"
+        in capsys.readouterr().err
+    )
+    assert not (tmp_path / "m").exists()

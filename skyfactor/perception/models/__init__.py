@@ -1,0 +1,1 @@
+"""Packaged weights of the learned sky segmenter (data only; see ``MODEL_CARD.md`` beside them)."""
