@@ -13,7 +13,9 @@ from skyfactor.perception.sky_models import (
     N_LINEAR_WEIGHTS,
     N_QUADRATIC_WEIGHTS,
     RENDERED_SKY_WEIGHTS,
+    SKY_MODEL_NAMES,
     SKY_MODELS,
+    SkyClass,
     SkyMethod,
     SkySettings,
     sky_settings_for,
@@ -51,3 +53,16 @@ def test_unknown_model_is_named_with_the_known_ones() -> None:
 def test_sky_method_round_trips_through_its_name(method: SkyMethod) -> None:
     assert SkyMethod(method.value) is method
     assert SkyMethod(str(method)) is method
+
+
+@pytest.mark.parametrize("name", SKY_MODEL_NAMES)
+def test_every_model_name_gives_settings_the_dataset_loader_accepts(name: str) -> None:
+    st = sky_settings_for(name)
+    assert (st.network != "") == (name == "learned")
+    if name in SKY_MODELS:
+        assert st.weights is SKY_MODELS[name]
+
+
+def test_sky_classes_and_their_mask_values() -> None:
+    assert [int(c) for c in SkyClass] == [0, 1, 2]
+    assert {c.name: c.mask_value for c in SkyClass} == {"SKY": 255, "VEGETATION": 128, "BUILDING": 0}
