@@ -69,8 +69,10 @@ def assemble_table(
     dop_hz: npt.ArrayLike | None = None,
     v_sv_ecef_mps: npt.ArrayLike | None = None,
     dt_sv_s: npt.ArrayLike | None = None,
+    interval_s: float = 1.0,
 ) -> MeasurementTable:
-    """A :class:`MeasurementTable` of ``n_epochs`` epochs at 1 Hz from ``tow0_s``; records in epoch order.
+    """A :class:`MeasurementTable` of ``n_epochs`` epochs every ``interval_s`` (1 Hz) from ``tow0_s``; records in
+    epoch order.
 
     ``epoch_index`` (M,) is the epoch of each record; the system is the first letter of ``sat``. Unset columns
     are what a clean recording gives: no Doppler, satellites at rest, no satellite clock, TGD or ephemeris
@@ -82,7 +84,7 @@ def assemble_table(
     counts = np.bincount(ep, minlength=n_epochs)
     return MeasurementTable(
         week=np.full(n_epochs, week, dtype=np.int64),
-        tow_s=tow0_s + np.arange(n_epochs, dtype=np.float64),
+        tow_s=tow0_s + interval_s * np.arange(n_epochs, dtype=np.float64),
         flag=np.zeros(n_epochs, dtype=np.int8),
         line=np.arange(n_epochs, dtype=np.int64),
         epoch_start=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
@@ -233,8 +235,10 @@ def straight_drive(
     clock_jump_at: int | None = None,
     empty_epoch: int | None = None,
     seed: int = 1,
+    interval_s: float = 1.0,
 ) -> tuple[MeasurementTable, np.ndarray, np.ndarray]:
-    """A straight drive at 1 Hz (stationary before ``stationary_until``) seen by :data:`DRIVE_SATS`,
+    """A straight drive, an epoch every ``interval_s`` (1 Hz; ``stationary_until`` and ``clock_jump_at`` are epoch
+    indices), stationary before ``stationary_until``, seen by :data:`DRIVE_SATS`,
     noise-free pseudoranges, Doppler with noise ``dop_noise_mps`` and a receiver clock drift of 60 m/s.
 
     Returns the table, true positions (n, 3) and true velocities (n, 3), ECEF.
@@ -244,14 +248,14 @@ def straight_drive(
     r_enu = rot_enu_ecef(DRIVE_LLH[0], DRIVE_LLH[1])
     hd = np.deg2rad(heading_deg)
     v_enu = speed_mps * np.array([np.sin(hd), np.cos(hd), 0.0])
-    t = np.arange(n, dtype=np.float64)
-    moving_s = np.clip(t - stationary_until, 0.0, None)
+    t = interval_s * np.arange(n, dtype=np.float64)
+    moving_s = np.clip(t - interval_s * stationary_until, 0.0, None)
     p_true = enu_to_ecef(moving_s[:, None] * v_enu[None, :], p0)
-    v_true = np.where((t >= stationary_until)[:, None], (r_enu.T @ v_enu)[None, :], 0.0)
+    v_true = np.where((t >= interval_s * stationary_until)[:, None], (r_enu.T @ v_enu)[None, :], 0.0)
     b_true = {"G": 3000.0 + 60.0 * t, "C": 3040.0 + 60.0 * t}
     if clock_jump_at is not None:
         for s in b_true:
-            b_true[s] = b_true[s] + np.where(t >= clock_jump_at, C_MPS * 1e-3, 0.0)
+            b_true[s] = b_true[s] + np.where(t >= interval_s * clock_jump_at, C_MPS * 1e-3, 0.0)
     drift = 60.0
     rows = []
     for i in range(n):
@@ -284,6 +288,7 @@ def straight_drive(
         tow0_s=46700.0,
         dop_hz=[r[3] for r in rows],
         v_sv_ecef_mps=np.array([r[6] for r in rows]),
+        interval_s=interval_s,
     )
     return table, p_true, v_true
 
