@@ -34,8 +34,9 @@ seen against a tower hides part of the tower's facade: NLOS), or the canopy goes
 from, in this order, a three-class mask (128 = vegetation, the datasets'
 convention), a segmentation's ``vegetation_prob_work`` map (work resolution, the three-class segmenter's
 interface), or the excess-green colour cue ``ExG = (2 g - r - b) / (r + g + b)`` (Woebbecke et al. 1995) of a
-colour image at the work resolution. The confidence of a FOLIAGE call is the NLOS call's confidence (the
-pixel is not sky) times the vegetation probability at the pixel.
+colour image, read only at the pixels the search visits (:func:`vegetation_cue`). The confidence of a
+FOLIAGE call is the NLOS call's confidence (the pixel is not sky) times the vegetation probability at the
+pixel.
 
 Satellites below ``min_elevation_rad``, outside the image or the fish-eye circle, or without a usable image
 are ``UNKNOWN`` with confidence 0 and an :class:`~skyfactor.perception.classes.UnknownReason`
@@ -586,7 +587,7 @@ class SkylineProfile:
 
     def _fill(self, bins: npt.NDArray[np.int64]) -> None:
         missing = np.unique(bins[~self._known[bins]])
-        if missing.size and self._column is not None:
+        if missing.size and self._column is not None:  # only the bins asked for (queries are spread out)
             self._el[missing] = self._column(missing)
             self._known[missing] = True
 
