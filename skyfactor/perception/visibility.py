@@ -11,7 +11,9 @@ Two rules (``method=``):
   5 px at the default 1024 px camera.
 - ``'default'``: the class is the side of the sky boundary the exact satellite pixel lies on, read from a
   bilinearly interpolated signed distance field of the mask (positive in sky), so the class and the distance
-  to the boundary cannot disagree.
+  to the boundary cannot disagree; then a height-field test (buildings have no overhangs): a satellite on sky
+  with less than ``sky_above_min`` of sky above it, up to the zenith along its azimuth, is NLOS (sky seen below
+  an obstacle is a reflection in glass or a window), with a confidence below 0.9.
 
 Confidence (both methods) is the probability that the class is right given where the boundary is::
 
