@@ -40,13 +40,19 @@ EPOCH_COLUMNS = ("week", "tow", "method", "status", "x_m", "y_m", "z_m", "lat_de
 
 
 def run_skyfactor(tree: Path, args: list[str]) -> None:
-    """Run ``python -m skyfactor ARGS`` with ``tree`` first on ``PYTHONPATH`` (a failure raises)."""
+    """Run ``python -m skyfactor ARGS`` from ``tree`` (a failure raises). The working directory is ``tree``
+    too: ``python -m`` puts it first on ``sys.path``, before ``PYTHONPATH``, so run from another checkout
+    it would import that checkout's package instead."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    subprocess.run([sys.executable, "-m", "skyfactor", *args], check=True, env=env, stderr=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, "-m", "skyfactor", *args], check=True, env=env, cwd=tree, stderr=subprocess.DEVNULL
+    )
 
 
 def produce(out: Path, tree: Path, sim: Path | None) -> None:
     """Write every output set into ``out`` (one file per recording, estimator and format)."""
+    out, tree = out.resolve(), tree.resolve()
+    sim = None if sim is None else sim.resolve()
     out.mkdir(parents=True, exist_ok=True)
     for name, (obs, navs, systems) in RECORDINGS.items():
         if not obs.exists():
