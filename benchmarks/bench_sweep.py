@@ -4,7 +4,8 @@ One recording is simulated first (not timed, GNSS and truth only); the sweep run
 masks on it = 8 estimation cells, into a fresh folder for each run. Reported per worker count (median of
 ``--repeats`` runs): wall time, the CPU time of the driver and its workers (``RUSAGE_CHILDREN`` once the
 pool is closed), and the engine overhead per cell = (wall time with 1 worker - the cells' own wall time in
-the worker) / 8, which is the pool's start-up, the submission and the bookkeeping. The report itself (the
+the worker) / 8, which is the pool's start-up, the submission and the bookkeeping, and the same in CPU time
+(driver and workers, minus the cells' own CPU time). The report itself (the
 bootstrap, the figures) is timed apart.
 
 The machine may be shared: wall-time ratios then understate the speed-up; the CPU times say how much work
@@ -92,6 +93,7 @@ def main() -> None:
                 print(f"run {k + 1}/{args.repeats}, {workers} worker(s): {figures}", flush=True)
     med = {w: {key: statistics.median(r[key] for r in rs) for key in rs[0]} for w, rs in runs.items()}
     overhead = (med[1]["wall_s"] - med[1]["cells_wall_s"]) / 8
+    overhead_cpu = (med[1]["cpu_s"] - med[1]["cells_cpu_s"]) / 8  # worker start-up and imports included
     result = {
         "epochs": args.epochs,
         "repeats": args.repeats,
@@ -99,6 +101,7 @@ def main() -> None:
         "median": med,
         "speedup_wall": med[1]["wall_s"] / med[2]["wall_s"],
         "overhead_per_cell_s": overhead,
+        "overhead_cpu_per_cell_s": overhead_cpu,
         "cpu_ratio_2_over_1": med[2]["cpu_s"] / med[1]["cpu_s"],
     }
     print(
@@ -111,6 +114,7 @@ def main() -> None:
               f"{m['cells_cpu_s']:13.2f}   {m['report_s']:10.2f}")  # fmt: skip
     print(f"speed-up 2 vs 1 worker (wall): {result['speedup_wall']:.2f} x (target >= 1.7)")
     print(f"engine overhead per cell (1 worker): {overhead:.3f} s (target < 1 s)")
+    print(f"engine CPU time per cell (1 worker, driver + worker outside the cells): {overhead_cpu:.3f} s")
     print(f"CPU time 2 workers / 1 worker: {result['cpu_ratio_2_over_1']:.2f}")
     if args.json is not None:
         args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
