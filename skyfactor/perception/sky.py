@@ -430,6 +430,29 @@ def segment_sky(
     )
 
 
+def _reduced_work_square(
+    img: UInt8Array, circle: FisheyeCircle, n: int
+) -> tuple[UInt8Array, tuple[float, float], float]:
+    """:func:`_work_square` after an exact 2^k area reduction of a large image (OpenCV's fast integer path).
+
+    Averaging 2^k x 2^k blocks first and then area-resampling is the same anti-aliasing as one area resize,
+    a few times faster; origin and scale are returned in the coordinates of ``img``.
+    """
+    import cv2
+
+    k = 1
+    while 2.0 * circle.radius_px / (2 * k) >= 2.0 * n and min(img.shape[:2]) // (2 * k) >= 16:
+        k *= 2
+    if k == 1:
+        return _work_square(img, circle, n)
+    h, w = img.shape[:2]
+    hk, wk = h // k, w // k
+    small = cv2.resize(img[: hk * k, : wk * k], (wk, hk), interpolation=cv2.INTER_AREA)
+    c = FisheyeCircle((circle.cx_px + 0.5) / k - 0.5, (circle.cy_px + 0.5) / k - 0.5, circle.radius_px / k)
+    work, (x0, y0), s = _work_square(np.asarray(small, np.uint8), c, n)
+    return work, (x0 * k, y0 * k), s / k
+
+
 def segment_sky_learned(
     image: npt.ArrayLike,
     network: SkyNetwork | str = DEFAULT_NETWORK,
@@ -453,7 +476,7 @@ def segment_sky_learned(
         raise SkyImageError(f"the fish-eye circle radius {circ.radius_px!r} px is too small")
     net = load_network(network) if isinstance(network, str) else network
     n = net.spec.input_size_px
-    work, origin, s = _work_square(img, circ, n)
+    work, origin, s = _reduced_work_square(img, circ, n)
     x = network_input(work)
     low = net.logits(x)  # (3, n/2, n/2)
     lg = cv2.resize(np.ascontiguousarray(np.moveaxis(low, 0, 2)), (n, n), interpolation=cv2.INTER_LINEAR)
