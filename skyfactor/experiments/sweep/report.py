@@ -304,7 +304,7 @@ def _report_md(rep_rows: list[_Row], man: dict[str, Any], figures: list[str]) ->
                 [f"{c.d_mean_2d_m:+.2f} [{c.d_mean_lo_m:+.2f}, {c.d_mean_hi_m:+.2f}]",
                  f"{c.d_rms_2d_m:+.2f} [{c.d_rms_lo_m:+.2f}, {c.d_rms_hi_m:+.2f}]", str(c.block_length), c.outcome]
                 if c is not None
-                else ["baseline" if r.method == base else "-", "", "", ""]
+                else ["baseline" if r.method == base else f"- (< {_MIN_PAIRED} epochs paired with {base})", "", "", ""]
             )  # fmt: skip
             stats = [_n(m.get(k)) for k in ("mean_2d_m", "rms_2d_m", "p95_2d_m")]
             stats += [_n(m.get(k), "{:.1%}") for k in ("availability", *cov_keys)]
