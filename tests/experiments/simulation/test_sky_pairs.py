@@ -45,5 +45,5 @@ def cam_valid(cam, shape) -> np.ndarray:  # type: ignore[no-untyped-def]
 
 
 def test_unknown_sky_model_is_named() -> None:
-    with pytest.raises(ConfigError, match=r"unknown sky model 'indoor'; known: rendered, urban"):
+    with pytest.raises(ConfigError, match=r"unknown sky model 'indoor'; known: (.*, )?rendered, urban"):
         sky_settings_for("indoor")
