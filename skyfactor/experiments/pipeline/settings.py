@@ -117,8 +117,11 @@ class PipelineSettings:
     """Classification rule of :func:`skyfactor.perception.visibility.classify_satellites`."""
     foliage: bool = True
     """The camera calls FOLIAGE (through a canopy, used as LOS with inflated noise); False: NLOS, as before."""
-    nc_uncorrected: UncorrectedNlos = UncorrectedNlos.KEEP
-    """``wls-nc`` with an NLOS satellite without a reflector: kept uncorrected or excluded."""
+    nc_uncorrected: UncorrectedNlos = UncorrectedNlos.EXCLUDE
+    """``wls-nc`` with an NLOS satellite without a reflector: kept uncorrected or excluded. Excluded by default:
+    on fresh 300-epoch recordings of the simulator with its error budget (issue 14,
+    ``benchmarks/eval_paper_findings.py``) wls-nc was 0.69 / 0.48 x wls (regular / irregular canyon) with
+    exclude, 0.84 / 0.94 x with keep."""
     align_heading: bool = True
     """Remove the AHRS heading bias before the camera and LiDAR use the heading: with a camera by the heading
     that best puts the strong signals in the sky (:mod:`skyfactor.perception.heading`), else against the

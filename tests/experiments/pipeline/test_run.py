@@ -203,16 +203,16 @@ def test_closed_choices_are_enums() -> None:
 
     default = PipelineSettings()
     assert default.fg_nc_kernel is RobustKernel.HUBER
-    assert default.nc_uncorrected is UncorrectedNlos.KEEP
+    assert default.nc_uncorrected is UncorrectedNlos.EXCLUDE
     assert default.visibility_method is VisibilityMethod.DEFAULT
     # their values are accepted and converted (the command line and config.json give text)
     given = PipelineSettings(
         fg_nc_kernel="cauchy",  # type: ignore[arg-type]  # text is converted at run time
-        nc_uncorrected="exclude",  # type: ignore[arg-type]
+        nc_uncorrected="keep",  # type: ignore[arg-type]
         visibility_method="paper",  # type: ignore[arg-type]
         methods=("wls", "fg"),  # type: ignore[arg-type]
     )
-    assert given.fg_nc_kernel is RobustKernel.CAUCHY and given.nc_uncorrected is UncorrectedNlos.EXCLUDE
+    assert given.fg_nc_kernel is RobustKernel.CAUCHY and given.nc_uncorrected is UncorrectedNlos.KEEP
     assert given.visibility_method is VisibilityMethod.PAPER and given.methods == (
         Estimator.WLS,
         Estimator.FG,
@@ -220,7 +220,7 @@ def test_closed_choices_are_enums() -> None:
     doc = given.to_dict()
     assert (doc["fg_nc_kernel"], doc["nc_uncorrected"], doc["visibility_method"]) == (
         "cauchy",
-        "exclude",
+        "keep",
         "paper",
     )
     assert doc["methods"] == ["wls", "fg"]
