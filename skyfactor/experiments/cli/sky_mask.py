@@ -11,7 +11,6 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import Any
 
 from ...errors import InputFileError, SkyfactorError
 from .args import float_in, int_in
@@ -60,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ...perception.image_io import load_image
+    from ...perception.overlay import class_overlay
     from ...perception.sky import segment_sky, segment_sky_learned, segment_sky_paper
     from ...perception.sky_models import SkySettings
     from ..results.outputs import OutputPathError, atomic_write_bytes, check_output_folder, refuse_clobbering
@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
                 note += "".join(f" ({n})" for n in seg.notes)
             target = out / f"{path.stem}.png"
             overlay_target = out / f"{path.stem}_overlay.png"
-            for dest, picture in ((target, mask), (overlay_target, _overlay(img, mask, circle))):
+            for dest, picture in ((target, mask), (overlay_target, class_overlay(img, mask, circle))):
                 encoded, png = cv2.imencode(".png", picture)
                 if not encoded:
                     raise SkyfactorError(f"{dest}: cannot encode the image as PNG")
@@ -133,25 +133,3 @@ def run(args: argparse.Namespace) -> int:
             f"{path} -> {target}  {mask.shape[1]}x{mask.shape[0]}  sky {sky_pct:.1f}%{veg}  {args.method}{note}"
         )
     return 1 if failed else 0
-
-
-def _overlay(image: Any, mask: Any, circle: Any) -> Any:
-    """BGR picture: ``image`` tinted by the mask (sky blue, vegetation green, building red), circle drawn."""
-    import cv2
-    import numpy as np
-
-    img = np.asarray(image)
-    if img.ndim == 2:
-        img = np.repeat(img[:, :, None], 3, axis=2)
-    img = np.ascontiguousarray(img[:, :, :3])
-    tint = np.zeros_like(img)
-    tint[mask == 255] = (255, 128, 0)
-    tint[mask == 128] = (0, 200, 0)
-    tint[mask == 0] = (0, 0, 220)
-    out = cv2.addWeighted(img, 0.6, tint, 0.4, 0.0)
-    if circle is not None:
-        outside = ~circle.mask(*img.shape[:2])
-        out[outside] = img[outside]
-        centre = (round(circle.cx_px), round(circle.cy_px))
-        cv2.circle(out, centre, round(circle.radius_px), (255, 255, 255), max(1, img.shape[0] // 400))
-    return out
