@@ -54,6 +54,11 @@ def main() -> None:
     )
     parser.add_argument("--out", required=True, type=Path, help="output stem (writes .md and .json)")
     parser.add_argument("--logistic-samples", type=int, default=200_000)
+    parser.add_argument(
+        "--folds",
+        default="",
+        help="comma-separated fold indices to score (default: all); a subset is a probe, not the CV",
+    )
     args = parser.parse_args()
 
     import cv2
@@ -85,7 +90,10 @@ def main() -> None:
 
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
+    chosen = [int(v) for v in args.folds.split(",")] if args.folds else list(range(len(manifest["folds"])))
     for k, fold in enumerate(manifest["folds"]):
+        if k not in chosen:
+            continue
         held = [(im["id"], im["source"]) for im in fold["images"]]
         train_keys = [key for key in by_key if key not in set(held)]
         net = load_network_file(args.cv / f"fold{k}")
@@ -130,11 +138,18 @@ def _summarise(rows: list[dict[str, Any]], methods: list[str], manifest: dict[st
     out: dict[str, Any] = {"all": {}, "folds": [], "fisheye_sky_urban": {}}
     for m in methods:
         v = np.array([r[m] for r in rows])
-        out["all"][m] = {"mean": float(v.mean()), "min": float(v.min()), "n": len(v)}
+        out["all"][m] = {
+            "mean": float(v.mean()),
+            "min": float(v.min()),
+            "n": len(v),
+            "below_0.80": int((v < 0.80).sum()),
+        }
         u = np.array([r[m] for r in rows if r["source"] == "fisheye_sky_urban"])
         out["fisheye_sky_urban"][m] = {"mean": float(u.mean()) if u.size else None, "n": int(u.size)}
     for k, fold in enumerate(manifest["folds"]):
         fr = [r for r in rows if r["fold"] == k]
+        if not fr:
+            continue
         out["folds"].append(
             {"name": fold["name"], "n": len(fr), **{m: float(np.mean([r[m] for r in fr])) for m in methods}}
         )
@@ -150,6 +165,10 @@ def _summarise(rows: list[dict[str, Any]], methods: list[str], manifest: dict[st
             },
         }
     return out
+
+
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
 
 
 def _markdown(
@@ -168,6 +187,14 @@ def _markdown(
         "`logistic-urban` is the shipped logistic model, fitted on the 11 `fisheye_sky_urban` images "
         "(a training-set figure there).",
         "",
+    ]
+    if len(summary["folds"]) < len(manifest["folds"]):
+        lines += [
+            f"**Probe, not the cross-validation**: {len(summary['folds'])} of {len(manifest['folds'])} folds "
+            "scored; the figures cover their held-out images only.",
+            "",
+        ]
+    lines += [
         "| | " + " | ".join(methods) + " |",
         "|---|" + "---|" * len(methods),
         "| mean sky IoU, all "
@@ -176,8 +203,9 @@ def _markdown(
         + " | ".join(f"{summary['all'][m]['mean']:.3f}" for m in methods)
         + " |",
         "| worst image | " + " | ".join(f"{summary['all'][m]['min']:.3f}" for m in methods) + " |",
+        "| images below 0.80 | " + " | ".join(str(summary["all"][m]["below_0.80"]) for m in methods) + " |",
         f"| `fisheye_sky_urban` ({summary['fisheye_sky_urban'][methods[0]]['n']}) | "
-        + " | ".join(f"{summary['fisheye_sky_urban'][m]['mean']:.3f}" for m in methods)
+        + " | ".join(_fmt(summary["fisheye_sky_urban"][m]["mean"]) for m in methods)
         + " |",
     ]
     for f in summary["folds"]:

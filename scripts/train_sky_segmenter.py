@@ -298,6 +298,8 @@ class Recipe:
     weight_decay: float = 1e-4
     aug_strength: float = 1.0
     dice_weight: float = 0.5
+    vegetation_weight: float = 1.0
+    """Cross-entropy weight of vegetation pixels (sky and building 1): vegetation is a minority class."""
 
 
 def train(
@@ -333,7 +335,7 @@ def train(
         x = torch.from_numpy(np.stack(xs))
         y = torch.from_numpy(np.stack(ys).astype(np.int64))
         logits = tf.interpolate(model(x), size=(n, n), mode="bilinear", align_corners=False)
-        loss = _loss(logits, y, recipe.dice_weight)
+        loss = _loss(logits, y, recipe.dice_weight, recipe.vegetation_weight)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -346,8 +348,9 @@ def train(
     return model, folded_params(model)
 
 
-def _loss(logits: Any, y: Any, dice_weight: float) -> Any:
-    """Cross-entropy (three-class pixels), ``-log p_sky`` / ``-log(1 - p_sky)`` (binary), soft sky Dice."""
+def _loss(logits: Any, y: Any, dice_weight: float, vegetation_weight: float = 1.0) -> Any:
+    """Cross-entropy (three-class pixels, vegetation weighted by ``vegetation_weight``), ``-log p_sky`` /
+    ``-log(1 - p_sky)`` (binary), soft sky Dice."""
     import torch
 
     logp = torch.log_softmax(logits, 1)
@@ -358,7 +361,8 @@ def _loss(logits: Any, y: Any, dice_weight: float) -> Any:
     nll3 = -logp.gather(1, yc[:, None])[:, 0]
     nll_not = -torch.logsumexp(logp[:, 1:], 1)
     per = torch.where(three, nll3, torch.where(binary_not, nll_not, torch.zeros_like(nll3)))
-    ce = per.sum() / valid.sum().clamp(min=1)
+    w = torch.where(three & (y == 1), vegetation_weight, 1.0) * valid.float()
+    ce = (per * w).sum() / w.sum().clamp(min=1e-6)
     p_sky = logp[:, 0].exp()
     t_sky = (y == 0).float()
     v = valid.float()
@@ -392,6 +396,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=Recipe.steps)
     parser.add_argument("--size", type=int, default=Recipe.input_size_px, help="network input side [px]")
     parser.add_argument(
+        "--widths", default=",".join(str(v) for v in Recipe.widths), help="c0,c1,c2,c3 channel widths"
+    )
+    parser.add_argument("--batch", type=int, default=Recipe.batch)
+    parser.add_argument("--lr", type=float, default=Recipe.lr)
+    parser.add_argument(
+        "--vegetation-weight", type=float, default=Recipe.vegetation_weight, help="CE weight of vegetation"
+    )
+    parser.add_argument(
         "--threads", type=int, default=1, help="torch threads (1 is fastest on a loaded machine)"
     )
     parser.add_argument("--data", type=Path, default=None, help="shared real-data root (default: auto)")
@@ -407,7 +419,17 @@ def main() -> None:
     samples = list_samples(root)
     if not samples:
         raise SystemExit(f"no labelled images under {root}")
-    recipe = Recipe(input_size_px=args.size, steps=args.steps)
+    widths = tuple(int(v) for v in args.widths.split(","))
+    if len(widths) != 4:
+        raise SystemExit(f"--widths needs four comma-separated integers, got {args.widths!r}")
+    recipe = Recipe(
+        input_size_px=args.size,
+        widths=widths,  # type: ignore[arg-type]
+        steps=args.steps,
+        batch=args.batch,
+        lr=args.lr,
+        vegetation_weight=args.vegetation_weight,
+    )
     t0 = time.perf_counter()
     imgs, labs = load_cached(samples)
     folds = [fold_of(s) for s in samples]
