@@ -403,9 +403,7 @@ def solve_graph(
     # suspect here too, then the graph's own fixes are tested against their neighbours.
     inherit = sol.ok & (wls_sol.status == EpochStatus.SUSPECT.value)
     sol = with_status(sol, ep, inherit, EpochStatus.SUSPECT.value, wls_sol.reason)
-    if ws.integrity.history_check:
-        sol = history_checked(sol, ep, ws.integrity)
-    return sol
+    return history_checked(sol, ep, ws.integrity)
 
 
 def _wls_start(sol: Solution, k_sys: int) -> FloatArray:

@@ -28,7 +28,9 @@ Every estimator (WLS, the per-epoch graph, the sliding window) uses these tests,
    suspicious record (the largest normalised residual) is left out hangs on that one record: a blunder on a
    record the others barely check (low redundancy) hides from the residual tests but not from the position
    it pulls, so the epoch is ``suspect``, with the satellite and the separation in the reason.
-5. **History** (:func:`history_outliers`). A fix whose distance to both its neighbouring fixes exceeds what a
+5. **Place** (:func:`place_outliers`). A fix outside the region the pre-check assumes (the other root of a
+   geometry with little redundancy, thousands of kilometres inside the Earth) is ``suspect``.
+6. **History** (:func:`history_outliers`). A fix whose distance to both its neighbouring fixes exceeds what a
    vehicle can travel in the elapsed time plus the error the fixes can have (``max_range_error_m`` per unit
    PDOP each), while the neighbours agree with each other, is ``suspect``.
 """
@@ -54,6 +56,7 @@ __all__ = [
     "normal_matrices",
     "normal_matrices_clocks",
     "normal_rcond",
+    "place_outliers",
     "pseudorange_outliers",
     "separation_outliers",
     "separations",
@@ -603,6 +606,33 @@ def separation_outliers(
 
 
 # --- 5. History ---------------------------------------------------------------------------------------------
+
+
+def place_outliers(
+    p_ecef_m: FloatArray, ok: npt.NDArray[np.bool_], settings: IntegritySettings = IntegritySettings()
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.str_]]:
+    """Fixes ``p_ecef_m`` (E, 3) of the ``ok`` epochs where no receiver can be, with a reason per epoch.
+
+    The same region as the pseudorange pre-check: between 1 km below the polar radius and ``max_height_m``
+    above the equatorial radius. With little or no redundancy (as many satellites as unknowns) Gauss-Newton
+    can converge to the other root of the range equations, thousands of kilometres inside the Earth or out in
+    space, with residuals as small as the true root's; such a fix is ``suspect``, never ``ok``.
+    """
+    n = p_ecef_m.shape[0]
+    why = np.full(n, "", dtype="<U80")
+    r = np.linalg.norm(np.nan_to_num(p_ecef_m, nan=0.0), axis=1)
+    r_min = WGS84_B_M - 1000.0
+    r_max = WGS84_A_M + settings.max_height_m
+    low = ok & (r < r_min)
+    high = ok & (r > r_max)
+    for e in np.flatnonzero(low).tolist():
+        why[e] = f"fix {(WGS84_B_M - r[e]) / 1000.0:.0f} km below the Earth's surface: no receiver is there"
+    for e in np.flatnonzero(high).tolist():
+        why[e] = (
+            f"fix {(r[e] - WGS84_A_M) / 1000.0:.0f} km above the Earth's surface (beyond max_height_m = "
+            f"{settings.max_height_m:g} m): no receiver is there"
+        )
+    return np.asarray(low | high), why
 
 
 def history_outliers(

@@ -33,7 +33,14 @@ from ..errors import ConfigError
 from ..factors.noise import FoliageNoiseSettings, NlosNoiseSettings, foliage_variance_m2, nlos_variance_m2
 from ..perception.classes import Visibility
 
-__all__ = ["NlosCorrection", "UncorrectedNlos", "corrected_nlos", "foliage_extra_variance_m2"]
+__all__ = [
+    "MIN_REDUNDANCY",
+    "NlosCorrection",
+    "UncorrectedNlos",
+    "corrected_nlos",
+    "exclusion_keeping_redundancy",
+    "foliage_extra_variance_m2",
+]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -49,6 +56,40 @@ class UncorrectedNlos(StrEnum):
     """Kept uncorrected (with ``uncorrected_sigma_m^2`` added to its variance)."""
     EXCLUDE = "exclude"
     """Left out."""
+    EXCLUDE_IF_REDUNDANT = "exclude-if-redundant"
+    """Left out in the epochs whose remaining records still leave :data:`MIN_REDUNDANCY` degrees of freedom
+    (:func:`exclusion_keeping_redundancy`), kept uncorrected elsewhere: excluding must not wreck the geometry
+    (the paper's own argument against ``wls-ne``), or the fix hangs on as many records as unknowns and no
+    test can see its error."""
+
+
+MIN_REDUNDANCY = 2
+"""Degrees of freedom (records less unknowns) an epoch keeps when :attr:`UncorrectedNlos.EXCLUDE_IF_REDUNDANT`
+leaves its uncorrected NLOS records out: one is needed for the chi-square test to see anything, a second for
+the gross-error test to tell which record is wrong."""
+
+
+def exclusion_keeping_redundancy(
+    exclude: npt.ArrayLike,
+    usable: npt.ArrayLike,
+    epoch_index: npt.ArrayLike,
+    system: npt.ArrayLike,
+    n_epochs: int,
+    min_redundancy: int = MIN_REDUNDANCY,
+) -> BoolArray:
+    """``exclude`` (M,) restricted to the epochs where the ``usable`` (M,) records not excluded still number at
+    least ``3 + (their systems) + min_redundancy`` (one clock per system); ``epoch_index`` (M,) and ``system``
+    (M,) the epoch and constellation letter of each record."""
+    ex = np.asarray(exclude, dtype=bool)
+    ep = np.asarray(epoch_index, dtype=np.int64)
+    sys_arr = np.asarray(system)
+    rest = np.asarray(usable, dtype=bool) & ~ex
+    n_rest = np.bincount(ep[rest], minlength=n_epochs)
+    k_sys = np.zeros(n_epochs, dtype=np.int64)
+    for letter in np.unique(sys_arr[rest]).tolist():
+        k_sys += np.bincount(ep[rest & (sys_arr == letter)], minlength=n_epochs) > 0
+    allowed = n_rest - 3 - k_sys >= min_redundancy
+    return np.asarray(ex & allowed[ep])
 
 
 @dataclass(frozen=True)
@@ -62,7 +103,8 @@ class NlosCorrection:
     pr_offset_m: FloatArray
     """Subtracted from the pseudorange: the delay where corrected, 0 elsewhere [m]."""
     exclude: BoolArray
-    """Records to leave out (the uncorrected NLOS with :attr:`UncorrectedNlos.EXCLUDE`)."""
+    """Records to leave out (the uncorrected NLOS with :attr:`UncorrectedNlos.EXCLUDE`; the candidates with
+    :attr:`UncorrectedNlos.EXCLUDE_IF_REDUNDANT`)."""
     var_m2: FloatArray
     """Variance of each record [m^2]: the inflated one where corrected, ``var_wls + uncorrected_sigma^2``
     where kept uncorrected, the FOLIAGE one where FOLIAGE, ``var_wls`` elsewhere (NaN where ``var_wls`` is)."""
@@ -147,7 +189,10 @@ def corrected_nlos(
         extra_f = foliage_extra_variance_m2(c, conf, var_wls, foliage_noise)
         extra[foliage] = extra_f[foliage]
         var[foliage] = np.where(np.isfinite(var_wls), var_wls, np.nan)[foliage] + extra_f[foliage]
-    exclude = uncorr if policy is UncorrectedNlos.EXCLUDE else np.zeros(m, dtype=bool)
+    # EXCLUDE_IF_REDUNDANT: these are the candidates; the caller keeps the epochs' redundancy
+    # (exclusion_keeping_redundancy), which needs the epochs this function does not see.
+    leave_out = policy in (UncorrectedNlos.EXCLUDE, UncorrectedNlos.EXCLUDE_IF_REDUNDANT)
+    exclude = uncorr if leave_out else np.zeros(m, dtype=bool)
     if policy is UncorrectedNlos.KEEP:
         extra[uncorr] = uncorrected_sigma_m**2
         var[uncorr] = var_wls[uncorr] + uncorrected_sigma_m**2

@@ -412,7 +412,11 @@ def run_window(
 
     # --- Outputs. ---
     status = np.full(n_ep, EpochStatus.NO_MEASUREMENTS.value, dtype="<U16")
-    reason = np.full(n_ep, "no usable measurement", dtype="<U64")
+    reason = np.full(n_ep, "no usable measurement", dtype="<U96")
+    # WLS's suspect epochs keep no record in use here: they stay suspect, for WLS's reason.
+    wls_suspect = wls.status == EpochStatus.SUSPECT.value
+    status[wls_suspect] = EpochStatus.SUSPECT.value
+    reason[wls_suspect] = wls.reason[wls_suspect]
     p_out = np.full((n_ep, 3), np.nan)
     v_out = np.full((n_ep, 3), np.nan)
     d_out = np.full(n_ep, np.nan)
@@ -636,9 +640,8 @@ def run_window(
         var_m2=np.where(use, var, np.nan),
         record_reason=record_reason,
     )
-    if ws.integrity.history_check:
-        sol = history_checked(sol, ep, ws.integrity)
-        ok = sol.ok
+    sol = history_checked(sol, ep, ws.integrity)
+    ok = sol.ok
     return WindowResult(
         solution=sol,
         v_ecef_mps=np.where(ok[:, None], v_out, np.nan),

@@ -49,6 +49,7 @@ from .integrity import (
     history_outliers,
     ill_conditioned,
     normal_matrices_clocks,
+    place_outliers,
     separation_outliers,
     well_conditioned,
 )
@@ -245,9 +246,7 @@ def solve_wls(
         sol = _gross_checked(sol, table, settings, x0_all, exclude, batch, inputs.usable)
     if settings.integrity.separation_check:
         sol = separation_checked(sol, table, settings)
-    if settings.integrity.history_check:
-        sol = history_checked(sol, table.epoch_index, settings.integrity)
-    return sol
+    return history_checked(sol, table.epoch_index, settings.integrity)
 
 
 def _solve_wls_batch(
@@ -605,8 +604,14 @@ def separation_checked(sol: Solution, table: MeasurementTable, ws: WlsSettings) 
 
 
 def history_checked(sol: Solution, ep: npt.NDArray[np.int64], settings: IntegritySettings) -> Solution:
-    """``sol`` with the fixes inconsistent with their neighbours ``suspect`` (``ep`` (M,): the epoch of each
-    record; see :func:`~skyfactor.estimation.integrity.history_outliers`)."""
+    """``sol`` with the fixes where no receiver can be, then those inconsistent with their neighbours,
+    ``suspect`` (``ep`` (M,): the epoch of each record; see
+    :func:`~skyfactor.estimation.integrity.place_outliers` and
+    :func:`~skyfactor.estimation.integrity.history_outliers`)."""
+    bad, why = place_outliers(sol.p_ecef_m, sol.ok, settings)
+    sol = with_status(sol, ep, bad, EpochStatus.SUSPECT.value, why)
+    if not settings.history_check:
+        return sol
     t = sol.week.astype(np.float64) * 604800.0 + sol.tow_s
     bad, why = history_outliers(t, sol.p_ecef_m, sol.dops[:, 1], sol.ok, settings)
     return with_status(sol, ep, bad, EpochStatus.SUSPECT.value, why)

@@ -23,6 +23,7 @@ from skyfactor.estimation.integrity import (
     history_outliers,
     ill_conditioned,
     normal_rcond,
+    place_outliers,
     separation_outliers,
     separations,
     well_conditioned,
@@ -84,7 +85,6 @@ def test_ill_conditioned_decides_exactly_as_the_rule_and_keeps_rcond_bit_for_bit
     assert bad6.tolist() == [bool(ill_conditioned(m[None])[0][0]) for m in n6]
     assert np.array_equal(rcond6[bad6], normal_rcond(np.stack(n6))[bad6])
     assert well_conditioned(np.stack(n6)).tolist() == (~bad6).tolist()
-
 
 
 def test_rcond_is_scale_free_and_rejects_singular_and_non_finite_matrices() -> None:
@@ -520,3 +520,37 @@ def test_one_corrupted_record_gives_a_flag_or_a_fix_within_100_m(name: str) -> N
         assert sol.ok[e] or sol.status[e] == EpochStatus.SUSPECT.value, (kind, sol.status[e], sol.reason[e])
         assert not any("0 satellites for" in x for x in sol.reason)
     assert C_MPS > 0
+
+
+def test_a_fix_where_no_receiver_can_be_is_suspect_in_wls_graph_and_window(
+    synthetic_table: MakeSynthetic,
+) -> None:
+    """Pseudoranges consistent with a point 500 km under the ground (as the other root of a zero-redundancy
+    geometry is): the fix is exact, the residuals small, so only the place test can tell; every estimator
+    flags it, and switching the history test off does not switch the place test off."""
+    syn = synthetic_table(n_epochs=4, seed=3)
+    t = syn.table
+    p_sv = t.p_sv_ecef_m
+    down = -500e3 * syn.p_true_ecef_m / np.linalg.norm(syn.p_true_ecef_m, axis=1)[:, None]
+    p_in = syn.p_true_ecef_m + down
+    ep = t.epoch_index
+    pr = (
+        t.pr_m
+        + np.linalg.norm(p_sv - p_in[ep], axis=1)
+        - np.linalg.norm(p_sv - syn.p_true_ecef_m[ep], axis=1)
+    )
+    inside = replace(t, pr_m=pr)
+    for sol in (
+        solve_wls(inside, IONO_GPS),
+        solve_graph(inside, IONO_GPS),
+        solve_window(inside, IONO_GPS, WindowSettings()),
+        solve_wls(inside, IONO_GPS, WlsSettings(integrity=IntegritySettings(history_check=False))),
+    ):
+        assert list(sol.status) == ["suspect"] * 4, (sol.status, sol.reason)
+        assert "km below the Earth's surface" in str(sol.reason[0])
+        assert np.isnan(sol.p_ecef_m).all()
+    ok, why = place_outliers(np.stack([syn.p_true_ecef_m[0], p_in[0], 3.0 * syn.p_true_ecef_m[0]]),
+                             np.array([True, True, True]))  # fmt: skip
+    assert ok.tolist() == [False, True, True]
+    assert why[0] == "" and "below" in why[1] and "above" in why[2]
+    assert not place_outliers(p_in[:1], np.array([False]))[0][0]  # an unsolved epoch is left as it is

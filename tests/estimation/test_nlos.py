@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from skyfactor.errors import ConfigError
-from skyfactor.estimation.nlos import UncorrectedNlos, corrected_nlos
+from skyfactor.estimation.nlos import UncorrectedNlos, corrected_nlos, exclusion_keeping_redundancy
 from skyfactor.factors.noise import NlosNoiseSettings, nlos_variance_m2
 from skyfactor.perception.classes import Visibility
 
@@ -97,3 +97,23 @@ def test_bad_inputs_are_clear_errors() -> None:
 @pytest.mark.parametrize("policy", list(UncorrectedNlos))
 def test_policy_round_trips(policy: UncorrectedNlos) -> None:
     assert UncorrectedNlos(policy.value) is policy
+
+
+def test_exclusion_keeps_two_degrees_of_freedom_per_epoch() -> None:
+    """Epoch 0: 8 usable GPS records, 2 to exclude -> 6 left for 4 unknowns (2 dof): excluded. Epoch 1: 7 usable
+    G + C records (5 unknowns), 1 to exclude -> 6 left, 1 dof: kept. Unusable records never count."""
+    ep = np.array([0] * 9 + [1] * 7)
+    system = np.array(["G"] * 9 + ["G"] * 4 + ["C"] * 3)
+    usable = np.ones(16, dtype=bool)
+    usable[8] = False  # not usable: neither counted nor changed
+    exclude = np.zeros(16, dtype=bool)
+    exclude[[0, 1, 9]] = True
+    kept = exclusion_keeping_redundancy(exclude, usable, ep, system, 2)
+    assert np.flatnonzero(kept).tolist() == [0, 1]
+    assert np.flatnonzero(exclusion_keeping_redundancy(exclude, usable, ep, system, 2, min_redundancy=1)).tolist() == [
+        0, 1, 9,
+    ]  # fmt: skip
+    loose = corrected_nlos(CLS, CONF, DELAY, SPREAD, VAR, uncorrected=UncorrectedNlos.EXCLUDE_IF_REDUNDANT)
+    assert np.array_equal(
+        loose.exclude, corrected_nlos(CLS, CONF, DELAY, SPREAD, VAR, uncorrected="exclude").exclude
+    )

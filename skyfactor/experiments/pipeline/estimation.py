@@ -31,7 +31,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ...errors import ConfigError
-from ...estimation.nlos import NlosCorrection, UncorrectedNlos, corrected_nlos, foliage_extra_variance_m2
+from ...estimation.nlos import (
+    NlosCorrection,
+    UncorrectedNlos,
+    corrected_nlos,
+    exclusion_keeping_redundancy,
+    foliage_extra_variance_m2,
+)
 from ...estimation.solution import EpochStatus, Estimator, Solution
 from ...estimation.wls import WlsSettings, solve_wls
 from ...gnss.epoch import MeasurementTable
@@ -283,7 +289,14 @@ def _solve_snapshot(
             return wls(exclude=perception.cls == Visibility.NLOS, foliage=fol), ""
         if method is Estimator.WLS_NC:
             corr = nlos_correction(method, perception, settings, reference)
-            excl = corr.exclude if settings.nc_uncorrected is UncorrectedNlos.EXCLUDE else None
+            excl = None
+            if settings.nc_uncorrected is UncorrectedNlos.EXCLUDE:
+                excl = corr.exclude
+            elif settings.nc_uncorrected is UncorrectedNlos.EXCLUDE_IF_REDUNDANT:
+                usable = reference.used if reference is not None else np.ones(table.sat.shape[0], dtype=bool)
+                excl = exclusion_keeping_redundancy(
+                    corr.exclude, usable, table.epoch_index, table.system, table.n_epochs
+                )
             return wls(exclude=excl, pr_offset_m=corr.pr_offset_m, foliage=corr.foliage_extra_m2), ""
         if method is Estimator.FG:
             return _graph(table, nav, ws, RobustKernel.NONE, method), ""

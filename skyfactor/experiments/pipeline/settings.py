@@ -117,11 +117,14 @@ class PipelineSettings:
     """Classification rule of :func:`skyfactor.perception.visibility.classify_satellites`."""
     foliage: bool = True
     """The camera calls FOLIAGE (through a canopy, used as LOS with inflated noise); False: NLOS, as before."""
-    nc_uncorrected: UncorrectedNlos = UncorrectedNlos.EXCLUDE
-    """``wls-nc`` with an NLOS satellite without a reflector: kept uncorrected or excluded. Excluded by default:
-    on fresh 300-epoch recordings of the simulator with its error budget (issue 14,
-    ``benchmarks/eval_paper_findings.py``) wls-nc was 0.69 / 0.48 x wls (regular / irregular canyon) with
-    exclude, 0.84 / 0.94 x with keep."""
+    nc_uncorrected: UncorrectedNlos = UncorrectedNlos.EXCLUDE_IF_REDUNDANT
+    """``wls-nc`` with an NLOS satellite without a reflector: kept uncorrected, excluded, or (the default)
+    excluded where its epoch keeps two degrees of freedom without it and kept elsewhere
+    (:func:`skyfactor.estimation.nlos.exclusion_keeping_redundancy`; the rule is the paper's argument against
+    wls-ne, not a fitted threshold). Measured on simulated canyons with the issue-14 error budget, wls-nc mean
+    2D / wls's: keep 0.84 / 0.94 (fresh seeds 7301 regular / 7401 irregular, 300 epochs), exclude 0.69 / 0.48
+    there but 0.47 / 2.84 on the demo's seeds 2020 / 2021 (zero-redundancy fixes 400-740 m off), this
+    default 0.58 / 0.50 on the fresh seeds and 0.51 / 0.82 on the demo's."""
     align_heading: bool = True
     """Remove the AHRS heading bias before the camera and LiDAR use the heading: with a camera by the heading
     that best puts the strong signals in the sky (:mod:`skyfactor.perception.heading`), else against the

@@ -130,7 +130,8 @@ def result_tables(run: RunResult, max_examples: int = 10) -> str:
         policy = str(getattr(run.settings.nc_uncorrected, "value", run.settings.nc_uncorrected))
         lines.append(
             f"\nwls-nc: detected NLOS satellites without a LiDAR delay are `{policy}` "
-            "(setting `nc_uncorrected`: keep or exclude)."
+            "(setting `nc_uncorrected`: keep, exclude, or exclude-if-redundant: excluded where the epoch keeps two "
+            "degrees of freedom without them, kept elsewhere)."
         )
     _, _, _, src = satellite_counts(run.table, run.perception, run.signal_class)
     lines += ["", f"## Satellite numbers (classes from: {src})", ""]

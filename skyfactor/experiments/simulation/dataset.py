@@ -65,7 +65,10 @@ def _imu_noise(sim: Simulator) -> dict[str, float]:
     if imu.mems:
         gyro, accel = MTI10.gyro_noise_density_dps_rthz, MTI10.accel_noise_mps2_rthz
     else:  # per-sample sigmas at the sample rate
-        gyro, accel = imu.gyro_noise_dps / math.sqrt(imu.rate_hz), imu.accel_noise_mps2 / math.sqrt(imu.rate_hz)
+        gyro, accel = (
+            imu.gyro_noise_dps / math.sqrt(imu.rate_hz),
+            imu.accel_noise_mps2 / math.sqrt(imu.rate_hz),
+        )
     return {"gravity_mps2": GRAVITY_MPS2, "gyro_noise_dps_rthz": gyro, "accel_noise_mps2_rthz": accel}
 
 

@@ -208,6 +208,7 @@ def _bad_input_argv(name: str, tmp_path: Path) -> list[str]:
         "sky-mask": ["sky-mask", f"{gone}.jpg", "--out", str(tmp_path / "m")],
         "visibility": ["visibility", f"{gone}.toml", "--out", str(tmp_path / "v.csv")],
         "sweep": ["sweep", f"{gone}.toml", "--out", str(tmp_path / "w")],
+        "bag2rinex": ["bag2rinex", f"{gone}.bag", "--out", str(tmp_path / "o.rnx")],
     }[name]
 
 

@@ -203,7 +203,7 @@ def test_closed_choices_are_enums() -> None:
 
     default = PipelineSettings()
     assert default.fg_nc_kernel is RobustKernel.HUBER
-    assert default.nc_uncorrected is UncorrectedNlos.EXCLUDE
+    assert default.nc_uncorrected is UncorrectedNlos.EXCLUDE_IF_REDUNDANT
     assert default.visibility_method is VisibilityMethod.DEFAULT
     # their values are accepted and converted (the command line and config.json give text)
     given = PipelineSettings(
@@ -226,7 +226,9 @@ def test_closed_choices_are_enums() -> None:
     assert doc["methods"] == ["wls", "fg"]
     with pytest.raises(ConfigError, match="fg_nc_kernel must be one of none, huber"):
         PipelineSettings(fg_nc_kernel="tukey")  # type: ignore[arg-type]
-    with pytest.raises(ConfigError, match="nc_uncorrected must be one of keep, exclude, got 'drop'"):
+    with pytest.raises(
+        ConfigError, match="nc_uncorrected must be one of keep, exclude, exclude-if-redundant, got 'drop'"
+    ):
         PipelineSettings(nc_uncorrected="drop")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="visibility_method must be one of default, paper, got 'deep'"):
         PipelineSettings(visibility_method="deep")  # type: ignore[arg-type]
