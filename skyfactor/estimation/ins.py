@@ -61,6 +61,7 @@ from ..factors.pseudorange import PseudorangeBlock, clock_key
 from ..gnss.epoch import MeasurementTable
 from ..gnss.frames import ecef_to_llh
 from ..gnss.weighting import Cn0ElevationWeighting
+from .assemble import sequential_solution
 from .graph import DEFAULT_KERNEL_PARAM, RobustKernel, m_estimator
 from .inputs import estimator_records, last_solved_index
 from .integrity import RCOND_MIN, normal_rcond
@@ -68,7 +69,7 @@ from .nlos import UncorrectedNlos, corrected_nlos
 from .records import evaluate_records
 from .solution import EpochStatus, Estimator, Solution
 from .window import HeadingInput, PerceptionInput
-from .wls import WlsSettings, batched_dops, chi2_threshold, solve_wls
+from .wls import WlsSettings, solve_wls
 
 __all__ = [
     "ImuData",
@@ -687,33 +688,13 @@ def run_ins(
             res_out[rows] = res
             chi2[i] = float(np.sum(res * res / var[rows]))
 
-    ok = status == EpochStatus.OK.value
-    dops = np.full((n_ep, 4), np.nan)
-    if np.any(used):
-        dops = batched_dops(el[used], az[used], ep[used], n_ep)
-    dof = n_sats - 3 - present_out.sum(axis=1)
-    sol = Solution(
-        estimator=Estimator.INS,
-        systems=systems,
-        week=table.week.copy(),
-        tow_s=table.tow_s.copy(),
-        status=status,
-        reason=reason,
-        p_ecef_m=np.where(ok[:, None], p_out, np.nan),
-        clock_m=np.where(ok[:, None], clk_out, np.nan),
-        cov_ecef_m2=np.where(ok[:, None, None], cov_out, np.nan),
-        n_sats=np.where(ok, n_sats, 0),
-        dops=dops,
-        chi2=chi2,
-        chi2_threshold=chi2_threshold(dof),
-        n_iter=np.where(ok, 1, 0).astype(np.int64),
-        residual_m=res_out,
-        used=used & ok[ep],
-        el_rad=el,
-        az_rad=az,
-        var_m2=np.where(use, var, np.nan),
-        record_reason=record_reason,
-    )
+    sol = sequential_solution(
+        Estimator.INS, systems, table, status=status, reason=reason, p_ecef_m=p_out, clock_m=clk_out,
+        cov_ecef_m2=cov_out, n_sats=n_sats, present=present_out, chi2=chi2,
+        n_iter=(status == EpochStatus.OK.value).astype(np.int64),
+        residual_m=res_out, used=used, el_rad=el, az_rad=az, var_m2=var, use=use, record_reason=record_reason,
+    )  # fmt: skip
+    ok = sol.ok
     return InsResult(
         solution=sol,
         frame=frame,

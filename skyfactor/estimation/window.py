@@ -49,6 +49,7 @@ from ..factors.pseudorange import PseudorangeBlock, clock_key, position_key
 from ..gnss.epoch import MeasurementTable
 from ..gnss.frames import ecef_to_llh, rot_enu_ecef
 from ..gnss.weighting import Cn0ElevationWeighting
+from .assemble import sequential_solution
 from .graph import DEFAULT_KERNEL_PARAM, RobustKernel, m_estimator
 from .inputs import estimator_records, last_solved_index
 from .integrity import RCOND_MIN, normal_rcond
@@ -56,7 +57,7 @@ from .nlos import UncorrectedNlos, corrected_nlos
 from .records import evaluate_records
 from .self_tuning import NoiseTuning, correlation_inflation, tune_noise
 from .solution import EpochStatus, Estimator, Solution
-from .wls import WlsSettings, batched_dops, chi2_threshold, history_checked, solve_wls
+from .wls import WlsSettings, history_checked, solve_wls
 
 __all__ = [
     "HeadingInput",
@@ -613,33 +614,11 @@ def run_window(
                 for j, key in kk.items():
                     clk_out[j_ep, j] = float(smoother.calculateEstimateVector(key)[0])
 
-    ok = status == EpochStatus.OK.value
-    dops = np.full((n_ep, 4), np.nan)
-    if np.any(used):
-        dops = batched_dops(el[used], az[used], ep[used], n_ep)
-    dof = n_sats - 3 - present_out.sum(axis=1)
-    sol = Solution(
-        estimator=Estimator.WINDOW,
-        systems=systems,
-        week=table.week.copy(),
-        tow_s=table.tow_s.copy(),
-        status=status,
-        reason=reason,
-        p_ecef_m=np.where(ok[:, None], p_out, np.nan),
-        clock_m=np.where(ok[:, None], clk_out, np.nan),
-        cov_ecef_m2=np.where(ok[:, None, None], cov_out, np.nan),
-        n_sats=np.where(ok, n_sats, 0),
-        dops=dops,
-        chi2=chi2,
-        chi2_threshold=chi2_threshold(dof),
-        n_iter=n_iter,
-        residual_m=res_out,
-        used=used & ok[ep],
-        el_rad=el,
-        az_rad=az,
-        var_m2=np.where(use, var, np.nan),
-        record_reason=record_reason,
-    )
+    sol = sequential_solution(
+        Estimator.WINDOW, systems, table, status=status, reason=reason, p_ecef_m=p_out, clock_m=clk_out,
+        cov_ecef_m2=cov_out, n_sats=n_sats, present=present_out, chi2=chi2, n_iter=n_iter,
+        residual_m=res_out, used=used, el_rad=el, az_rad=az, var_m2=var, use=use, record_reason=record_reason,
+    )  # fmt: skip
     sol = history_checked(sol, ep, ws.integrity)
     ok = sol.ok
     return WindowResult(
