@@ -68,7 +68,7 @@ from .integrity import RCOND_MIN, normal_rcond
 from .nlos import UncorrectedNlos, corrected_nlos
 from .records import evaluate_records
 from .solution import EpochStatus, Estimator, Solution
-from .window import HeadingInput, PerceptionInput
+from .window import HeadingInput, PerceptionInput, check_window_inputs
 from .wls import WlsSettings, solve_wls
 
 __all__ = [
@@ -415,17 +415,7 @@ def run_ins(
     n_ep = table.n_epochs
     m = table.sat.shape[0]
     ep = table.epoch_index
-    if heading is not None and (heading.heading_rad.shape != (n_ep,) or heading.sigma_rad.shape != (n_ep,)):
-        raise ConfigError(
-            f"heading input must have one value per epoch ({n_ep}), got {heading.heading_rad.shape}"
-        )
-    if perception is not None:
-        for name in ("cls", "confidence", "reflection_delay_m", "delay_spread_m"):
-            if getattr(perception, name).shape != (m,):
-                raise ConfigError(
-                    f"perception input {name} must have one value per measurement record ({m}), "
-                    f"got shape {getattr(perception, name).shape}"
-                )
+    check_window_inputs(n_ep, m, heading, perception)
     if settings.imu_time_offset_s != 0.0:
         imu = ImuData(imu.t_s + settings.imu_time_offset_s, imu.gyro_radps, imu.accel_mps2)
 

@@ -264,6 +264,25 @@ class WindowResult:
     """The pseudorange noise parameters the recording's WLS residuals gave (``None`` when both were set)."""
 
 
+def check_window_inputs(
+    n_ep: int, m: int, heading: HeadingInput | None, perception: PerceptionInput | None
+) -> None:
+    """Raise :class:`ConfigError` unless ``heading`` has one value per epoch (``n_ep``) and ``perception`` one per
+    measurement record (``m``) (the window's and the GNSS/INS window's side inputs)."""
+    if heading is not None and (heading.heading_rad.shape != (n_ep,) or heading.sigma_rad.shape != (n_ep,)):
+        raise ConfigError(
+            f"heading input must have one value per epoch ({n_ep}), got {heading.heading_rad.shape} and "
+            f"{heading.sigma_rad.shape}"
+        )
+    if perception is not None:
+        for name in ("cls", "confidence", "reflection_delay_m", "delay_spread_m"):
+            if getattr(perception, name).shape != (m,):
+                raise ConfigError(
+                    f"perception input {name} must have one value per measurement record ({m}), "
+                    f"got shape {getattr(perception, name).shape}"
+                )
+
+
 def solve_window(
     table: MeasurementTable,
     iono_gps: FloatArray | None,
@@ -302,18 +321,7 @@ def run_window(
     n_ep = table.n_epochs
     m = table.sat.shape[0]
     ep = table.epoch_index
-    if heading is not None and (heading.heading_rad.shape != (n_ep,) or heading.sigma_rad.shape != (n_ep,)):
-        raise ConfigError(
-            f"heading input must have one value per epoch ({n_ep}), got {heading.heading_rad.shape} and "
-            f"{heading.sigma_rad.shape}"
-        )
-    if perception is not None:
-        for name in ("cls", "confidence", "reflection_delay_m", "delay_spread_m"):
-            if getattr(perception, name).shape != (m,):
-                raise ConfigError(
-                    f"perception input {name} must have one value per measurement record ({m}), "
-                    f"got shape {getattr(perception, name).shape}"
-                )
+    check_window_inputs(n_ep, m, heading, perception)
     # --- Start points and per-record frozen quantities, vectorised over the recording. ---
     wls = solve_wls(table, iono_gps, ws, iono_bds=iono_bds, estimator=Estimator.WLS)
     # The records WLS's integrity tests left out (no geometry allows them, gross errors) stay out here too.
